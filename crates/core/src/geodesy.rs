@@ -96,11 +96,7 @@ pub fn ecef_from_geodetic(g: &Geodetic) -> Result<Vector3<f64>, GeodesyError> {
     let n = prime_vertical_radius_m(g.lat_rad);
     let (sl, cl) = g.lat_rad.sin_cos();
     let (so, co) = g.lon_rad.sin_cos();
-    Ok(Vector3::new(
-        (n + g.alt_m) * cl * co,
-        (n + g.alt_m) * cl * so,
-        ((1.0 - WGS84_E2) * n + g.alt_m) * sl,
-    ))
+    Ok(Vector3::new((n + g.alt_m) * cl * co, (n + g.alt_m) * cl * so, ((1.0 - WGS84_E2) * n + g.alt_m) * sl))
 }
 
 /// Points closer than this to the Earth's centre are rejected: geodetic height is meaningless

@@ -94,10 +94,8 @@ impl MountChain {
         let misalign: Rotation<Socket, Socket> = EulerZyx::from_degrees(mr, mp, my).rotation();
         let socket_from_camera = Pose::from_parts(misalign * socket_from_camera_rotation(), Vector3::zeros());
         let [gr, gp, gy] = c.gimbal_euler_deg;
-        let body_from_gimbal = Pose::from_parts(
-            EulerZyx::from_degrees(gr, gp, gy).rotation(),
-            Vector3::from(c.gimbal_position_m),
-        );
+        let body_from_gimbal =
+            Pose::from_parts(EulerZyx::from_degrees(gr, gp, gy).rotation(), Vector3::from(c.gimbal_position_m));
         Ok(Self { socket_from_camera, gimbal_from_socket: Pose::identity(), body_from_gimbal })
     }
 
