@@ -9,6 +9,35 @@
 //!   towards North, as the paper writes `atan(N/E)`), `D = D`.
 //!
 //! Latitude and longitude in radians, altitude in metres above the ellipsoid.
+//!
+//! # Domain and bad input
+//! - Inputs must be finite ([`GeodesyError::NotFinite`] otherwise).
+//! - Latitude must lie in [−π/2, π/2]; values at most [`LAT_SLACK_RAD`] beyond (rounding of a
+//!   degree conversion) are clamped to ±π/2, anything further is
+//!   [`GeodesyError::LatitudeOutOfRange`].
+//! - Longitude: any finite value (it is periodic); outputs are in (−π, π].
+//! - Altitude: [`MIN_ALT_M`] … [`MAX_ALT_M`] ([`GeodesyError::AltitudeOutOfRange`] otherwise);
+//!   ECEF points must be between [`MIN_RADIUS_M`] and [`MAX_RADIUS_M`] from the centre
+//!   ([`GeodesyError::NearCentre`], [`GeodesyError::TooFar`]).
+//! - At a pole the longitude is not defined: the inverse returns `atan2(y, x)` of whatever
+//!   residual x, y the point has (0 exactly on the axis), which is harmless because every metric
+//!   use multiplies it by cos φ = 0.
+//!
+//! # Accuracy and conditioning
+//! Tested (tests/geodesy.rs, tests/geodesy_parity.rs) over −10 km … 1000 km, all latitudes
+//! including exactly ±90° and longitudes ±180°: geodetic → ECEF → geodetic round trips within
+//! ≈ 5e-9 m for both inverses, and agreement with pyproj within 1e-6 m on committed vectors.
+//!
+//! Zhu's closed form (Heikkinen's arrangement) has one cancellation: near the polar axis the
+//! radicand of r₀ is a difference of two terms of size a² whose exact value tends to 0, so r₀
+//! carries an absolute error up to √ε·a ≈ 0.1 m there (ε the machine epsilon). This is benign:
+//! r₀ enters the result only through t = r − e²r₀, and near the axis t ≪ z, so U = √(t² + z²) and
+//! V = √(t² + (1−e²)z²) — hence h — change by O(t·δt/z) ≈ 1e-11 m; the latitude uses z₀ and r
+//! only. The radicand is clamped at 0 so that rounding never produces a NaN. Near the equator
+//! (z → 0) F, P and c vanish smoothly (no division by z), and on the equatorial plane the formula
+//! reduces to r₀ = a exactly. The remaining error is rounding of O(|p|·ε) ≈ 1e-9 m in
+//! h = U(1 − b²/(aV)). The only singular region is near the centre (G ≤ 0 within ≈ 24 km), far
+//! inside [`MIN_RADIUS_M`].
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -52,16 +81,34 @@ impl Geodetic {
     pub fn lon_deg(&self) -> f64 {
         self.lon_rad.to_degrees()
     }
-    fn validate(&self) -> Result<(), GeodesyError> {
+    /// Checks the domain (see the module doc) and returns the latitude to use (clamped to ±π/2
+    /// within [`LAT_SLACK_RAD`]).
+    fn validated_lat_rad(&self) -> Result<f64, GeodesyError> {
         if !self.lat_rad.is_finite() || !self.lon_rad.is_finite() || !self.alt_m.is_finite() {
             return Err(GeodesyError::NotFinite);
         }
-        if self.lat_rad.abs() > std::f64::consts::FRAC_PI_2 + 1e-12 {
+        if self.lat_rad.abs() > std::f64::consts::FRAC_PI_2 + LAT_SLACK_RAD {
             return Err(GeodesyError::LatitudeOutOfRange { lat_rad: self.lat_rad });
         }
-        Ok(())
+        if !(MIN_ALT_M..=MAX_ALT_M).contains(&self.alt_m) {
+            return Err(GeodesyError::AltitudeOutOfRange { alt_m: self.alt_m });
+        }
+        Ok(self.lat_rad.clamp(-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2))
     }
 }
+
+/// Latitudes up to this far beyond ±π/2 (rad) are clamped to the pole rather than rejected:
+/// 1e-12 rad is 6 µm on the ground, far more than the rounding of any degree → radian conversion.
+pub const LAT_SLACK_RAD: f64 = 1e-12;
+
+/// Lowest accepted altitude (m). Below about −6300 km the term (1 − e²)N + h changes sign and the
+/// forward formula would mirror the point through the equatorial plane; −1000 km leaves every
+/// accepted point more than 5000 km from the centre.
+pub const MIN_ALT_M: f64 = -1.0e6;
+
+/// Highest accepted altitude (m): ten times the geostationary radius, far beyond any use here,
+/// and where the closed form's intermediate powers (F·r²/G³) stay far from overflow.
+pub const MAX_ALT_M: f64 = 4.0e8;
 
 /// Why a conversion could not be done.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -74,6 +121,18 @@ pub enum GeodesyError {
     LatitudeOutOfRange {
         /// The latitude given.
         lat_rad: f64,
+    },
+    /// The altitude is outside [`MIN_ALT_M`] … [`MAX_ALT_M`].
+    #[error("altitude {alt_m} m is outside [{MIN_ALT_M}, {MAX_ALT_M}] m")]
+    AltitudeOutOfRange {
+        /// The altitude given (m).
+        alt_m: f64,
+    },
+    /// The ECEF point is farther than [`MAX_RADIUS_M`] from the centre.
+    #[error("ECEF point is {dist_m} m from the Earth's centre, beyond {MAX_RADIUS_M} m")]
+    TooFar {
+        /// Distance to the centre (m).
+        dist_m: f64,
     },
     /// The point is too close to the Earth's centre for geodetic coordinates to be defined
     /// (Zhu's and every closed form are singular there).
@@ -91,17 +150,22 @@ pub fn prime_vertical_radius_m(lat_rad: f64) -> f64 {
 }
 
 /// Geodetic → ECEF (Eq. 14–15).
+/// Errors for non-finite input and for latitude or altitude out of range (module doc).
 pub fn ecef_from_geodetic(g: &Geodetic) -> Result<Vector3<f64>, GeodesyError> {
-    g.validate()?;
-    let n = prime_vertical_radius_m(g.lat_rad);
-    let (sl, cl) = g.lat_rad.sin_cos();
+    let lat = g.validated_lat_rad()?;
+    let n = prime_vertical_radius_m(lat);
+    let (sl, cl) = lat.sin_cos();
     let (so, co) = g.lon_rad.sin_cos();
     Ok(Vector3::new((n + g.alt_m) * cl * co, (n + g.alt_m) * cl * so, ((1.0 - WGS84_E2) * n + g.alt_m) * sl))
 }
 
-/// Points closer than this to the Earth's centre are rejected: geodetic height is meaningless
-/// there and no tested altitude range (−10 km … 1000 km) comes near it.
-const MIN_RADIUS_M: f64 = 1.0e5;
+/// ECEF points closer than this to the Earth's centre are rejected (m): geodetic height is
+/// meaningless there, Zhu's formula is singular within ≈ 24 km, and no tested altitude range
+/// (−10 km … 1000 km) comes near it.
+pub const MIN_RADIUS_M: f64 = 1.0e5;
+
+/// ECEF points farther than this from the centre are rejected (m): a + [`MAX_ALT_M`] rounded up.
+pub const MAX_RADIUS_M: f64 = 4.1e8;
 
 fn check_ecef(p: &Vector3<f64>) -> Result<(), GeodesyError> {
     if !p.iter().all(|c| c.is_finite()) {
@@ -111,12 +175,22 @@ fn check_ecef(p: &Vector3<f64>) -> Result<(), GeodesyError> {
     if d < MIN_RADIUS_M {
         return Err(GeodesyError::NearCentre { dist_m: d });
     }
+    if d > MAX_RADIUS_M {
+        return Err(GeodesyError::TooFar { dist_m: d });
+    }
     Ok(())
 }
 
+/// `atan2(y, x)` mapped to (−π, π] (−π, from a negative-zero y, becomes π).
+fn longitude_rad(x: f64, y: f64) -> f64 {
+    let lon = y.atan2(x);
+    if lon == -std::f64::consts::PI { std::f64::consts::PI } else { lon }
+}
+
 /// ECEF → geodetic by Zhu's closed form (Eq. 11; J. Zhu, IEEE TAES 1994, in Heikkinen's
-/// formulation). Exact to ≈1e-9 m over −10 km … 1000 km; near the polar axis the longitude is
-/// `atan2(y, x)` (0 exactly on the axis).
+/// formulation). Exact to ≈ 5e-9 m over −10 km … 1000 km (see the module doc for the
+/// conditioning); near the polar axis the longitude is `atan2(y, x)` (0 exactly on the axis).
+/// Errors for non-finite input and points outside [`MIN_RADIUS_M`] … [`MAX_RADIUS_M`].
 pub fn geodetic_from_ecef_zhu(p: &Vector3<f64>) -> Result<Geodetic, GeodesyError> {
     check_ecef(p)?;
     let (x, y, z) = (p.x, p.y, p.z);
@@ -125,7 +199,7 @@ pub fn geodetic_from_ecef_zhu(p: &Vector3<f64>) -> Result<Geodetic, GeodesyError
     let e2 = WGS84_E2;
     let r2 = x * x + y * y;
     let r = r2.sqrt();
-    let lon = y.atan2(x);
+    let lon = longitude_rad(x, y);
     let f = 54.0 * b * b * z * z;
     let g = r2 + (1.0 - e2) * z * z - e2 * (a * a - b * b);
     let c = e2 * e2 * f * r2 / (g * g * g);
@@ -149,7 +223,7 @@ pub fn geodetic_from_ecef_zhu(p: &Vector3<f64>) -> Result<Geodetic, GeodesyError
 pub fn geodetic_from_ecef_iterative(p: &Vector3<f64>) -> Result<Geodetic, GeodesyError> {
     check_ecef(p)?;
     let r = (p.x * p.x + p.y * p.y).sqrt();
-    let lon = p.y.atan2(p.x);
+    let lon = longitude_rad(p.x, p.y);
     // Bowring's initial guess via the parametric latitude
     let beta = (WGS84_A_M * p.z).atan2(WGS84_B_M * r);
     let (sb, cb) = beta.sin_cos();
@@ -187,7 +261,10 @@ pub struct LocalNed {
 
 impl LocalNed {
     /// The NED frame tangent at `reference`.
+    /// Errors when the reference is outside the domain of the module doc; a latitude within
+    /// [`LAT_SLACK_RAD`] beyond a pole is stored clamped to the pole.
     pub fn new(reference: Geodetic) -> Result<Self, GeodesyError> {
+        let reference = Geodetic { lat_rad: reference.validated_lat_rad()?, ..reference };
         let origin_ecef_m = ecef_from_geodetic(&reference)?;
         Ok(Self { reference, origin_ecef_m, ecef_from_ned: ecef_from_ned_rotation(&reference) })
     }
@@ -195,11 +272,12 @@ impl LocalNed {
     pub fn reference(&self) -> Geodetic {
         self.reference
     }
-    /// ECEF of a NED point (Eq. 12).
+    /// ECEF of a NED point (Eq. 12). A pure affine map: non-finite input gives non-finite output
+    /// (use [`LocalNed::geodetic_from_ned`] for checked conversion of untrusted input).
     pub fn ecef_from_ned(&self, ned_m: &Vector3<f64>) -> Vector3<f64> {
         self.ecef_from_ned * ned_m + self.origin_ecef_m
     }
-    /// NED of an ECEF point (inverse of Eq. 12).
+    /// NED of an ECEF point (inverse of Eq. 12). A pure affine map like [`LocalNed::ecef_from_ned`].
     pub fn ned_from_ecef(&self, ecef_m: &Vector3<f64>) -> Vector3<f64> {
         self.ecef_from_ned.transpose() * (ecef_m - self.origin_ecef_m)
     }
@@ -228,7 +306,8 @@ pub struct Cylindrical {
 }
 
 impl Cylindrical {
-    /// From a NED vector (Eq. 22).
+    /// From a NED vector (Eq. 22). At r = 0 the angle is `atan2(±0, ±0)` (0 or ±π, by the signs
+    /// of the zeros); non-finite input gives non-finite output.
     pub fn from_ned(ned_m: &Vector3<f64>) -> Self {
         Self { r_m: ned_m.x.hypot(ned_m.y), theta_rad: ned_m.x.atan2(ned_m.y), d_m: ned_m.z }
     }
