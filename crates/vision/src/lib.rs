@@ -14,4 +14,5 @@
 #![deny(missing_docs)]
 
 pub mod camera;
+pub mod dictionary;
 pub mod rodrigues;
