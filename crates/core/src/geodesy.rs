@@ -324,6 +324,7 @@ pub fn helipad_azimuth_rad(uav_yaw_rad: f64, marker_yaw_in_body_rad: f64) -> f64
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

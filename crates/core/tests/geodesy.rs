@@ -7,6 +7,7 @@
 //! metres on the ellipsoid". This measure does not go through `ecef_from_geodetic`, so it
 //! cannot hide an error of the forward formula, and it is well defined at the poles (where the
 //! longitude is not).
+#![allow(clippy::unwrap_used)] // tests: a panic is the failure report
 
 use nalgebra::Vector3;
 use proptest::prelude::*;

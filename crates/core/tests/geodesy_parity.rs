@@ -15,6 +15,7 @@
 //! point within [`TRUSTED_M`]. We require agreement within 1e-6 m with every peer result that is
 //! trusted, and for the untrusted ones that ours reproduces the point better than the peer. The
 //! counts are printed and bounded, so a regression in either direction shows (PARITY.md).
+#![allow(clippy::unwrap_used)] // tests: a panic is the failure report
 
 use nalgebra::Vector3;
 use std::f64::consts::PI;

@@ -387,6 +387,7 @@ fn right_jacobian_so3(omega: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

@@ -14,5 +14,6 @@
 #![deny(missing_docs)]
 
 pub mod camera;
+pub mod camera_file;
 pub mod dictionary;
 pub mod rodrigues;

@@ -1,6 +1,7 @@
 //! Camera model properties: validation, undistortion round trips and convergence, and the
 //! analytic Jacobians against central finite differences (value parity with OpenCV lives in
 //! `camera_parity.rs`).
+#![allow(clippy::unwrap_used)] // tests: a panic is the failure report
 
 use nalgebra::{SMatrix, Vector3};
 use proptest::prelude::*;

@@ -3,6 +3,7 @@
 //! `cv2.undistortPoints` with convergence criteria, for the paper's Table 2 camera, OpenCV's
 //! tutorial camera, a strongly distorted barrel lens and a pincushion lens.
 //! No Python is needed to run these tests.
+#![allow(clippy::unwrap_used)] // tests: a panic is the failure report
 
 use nalgebra::Vector3;
 use touchdown_vision::camera::CameraModel;
