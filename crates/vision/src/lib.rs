@@ -16,4 +16,5 @@
 pub mod camera;
 pub mod camera_file;
 pub mod dictionary;
+pub mod marker;
 pub mod rodrigues;
