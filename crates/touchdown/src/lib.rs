@@ -5,5 +5,6 @@
 //! the only one that touches files.
 #![deny(missing_docs)]
 
+pub mod camera_file;
 pub mod cmd;
 pub mod io;
