@@ -12,8 +12,11 @@
 //! - Time is the vehicle clock in seconds, always passed in, never read.
 #![deny(missing_docs)]
 
+pub mod baseline;
 pub mod correction;
+pub mod estimator;
 pub mod filter;
 pub mod metrics;
+pub mod mission;
 pub mod stats;
 pub mod strategy;

@@ -20,13 +20,18 @@ fn truth_model() -> CorrectionModel {
     CorrectionModel { alpha_r: 0.025, beta_r: 0.028, beta_theta_rad: (-4.0f64).to_radians(), beta_d_m: 0.49 }
 }
 
+/// One sample per station, the estimate being the error model applied to the truth.
+fn noise_free_samples(m: &CorrectionModel) -> Vec<FitSample> {
+    stations()
+        .into_iter()
+        .map(|gt| FitSample { estimated_pad_to_uav_ned_m: m.distort(&gt), true_pad_to_uav_ned_m: gt })
+        .collect()
+}
+
 #[test]
 fn fit_then_apply_removes_a_noise_free_bias_exactly() {
     let m = truth_model();
-    let samples: Vec<FitSample> = stations()
-        .into_iter()
-        .map(|gt| FitSample { estimated_pad_to_uav_ned_m: m.distort(&gt), true_pad_to_uav_ned_m: gt })
-        .collect();
+    let samples = noise_free_samples(&m);
     let f = fit(&samples, &FitOptions::default()).unwrap();
     for stat in [BiasStatistic::Mean, BiasStatistic::Median] {
         let fitted = f.model(stat);
@@ -133,10 +138,7 @@ fn noisy_fit_recovers_the_parameters_within_derived_bounds() {
 #[test]
 fn the_centre_station_is_left_out_of_the_angular_statistics() {
     let m = truth_model();
-    let samples: Vec<FitSample> = stations()
-        .into_iter()
-        .map(|gt| FitSample { estimated_pad_to_uav_ned_m: m.distort(&gt), true_pad_to_uav_ned_m: gt })
-        .collect();
+    let samples = noise_free_samples(&m);
     let f = fit(&samples, &FitOptions::default()).unwrap();
     assert_eq!(f.angular_error_rad.n, 16);
     assert_eq!(f.radial_error_m.n, 17);
