@@ -72,6 +72,10 @@ pub enum CameraError {
 }
 
 /// Intrinsics and distortion of a camera, with its image size.
+///
+/// The fields are public for convenience; [`CameraModel::new`] validates them, and a model built
+/// field by field or deserialised (serde does not validate) should be checked with
+/// [`CameraModel::validate`] before use.
 #[derive(Copy, Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CameraModel {
     /// Focal length along x (px).
@@ -216,8 +220,8 @@ impl CameraModel {
     /// (pincushion) or concave (barrel) on [0, r], Newton from `x_d` is monotone and converges
     /// quadratically (3–6 iterations for real lenses); with tangential terms the step halving keeps
     /// the residual decreasing. Tested over the full image of the paper's Table 2 camera, OpenCV's
-    /// tutorial camera and a strongly distorted wide-angle lens (k1 = −0.35), against
-    /// `cv2.undistortPointsIter` with tight criteria.
+    /// tutorial cameras, a strongly distorted wide-angle lens (k1 = −0.35) and a pincushion lens,
+    /// against `cv2.undistortPoints` with convergence criteria (PARITY.md).
     ///
     /// **When it does not converge** (a point beyond the fold-over radius of the polynomial, where
     /// `det ∂(x_d, y_d)/∂(x, y) ≤ 0`, or a distorted point no undistorted point maps to): it returns

@@ -41,6 +41,24 @@ fn reads_opencv_tutorial_camera_params() {
 }
 
 #[test]
+fn reads_a_calibration_written_by_opencvs_sample() {
+    // OpenCV's calibration sample output: calibration_time, flags and info keys, scientific notation
+    let f = parse_camera_file(include_str!("data/camera/opencv_tutorial_camera_charuco.yml")).unwrap();
+    let c = f.camera;
+    assert_eq!((c.width, c.height), (640, 480));
+    assert_eq!((c.fx, c.cy), (4.5251072219637672e+02, 2.7775155919135995e+02));
+    assert_eq!(c.dist[4], 2.9542589406810080e+00);
+    assert_eq!(f.avg_reprojection_error_px, Some(1.8234905535936044e-01));
+    // this real lens has a large k3: the model must still invert over the whole image
+    for px in [[0.0, 0.0], [639.0, 0.0], [0.0, 479.0], [639.0, 479.0], [320.0, 240.0]] {
+        let [x, y] = c.undistort_pixel(px).unwrap();
+        let back = c.project(&[x, y, 1.0]).unwrap();
+        // 1e-9 px: the stopping rule is ≈ 1e-11 px
+        assert!((back[0] - px[0]).abs() < 1e-9 && (back[1] - px[1]).abs() < 1e-9);
+    }
+}
+
+#[test]
 fn opencv_round_trip_is_exact() {
     for cam in [
         paper_camera(),
