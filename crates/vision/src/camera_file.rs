@@ -146,7 +146,7 @@ fn logical_lines(text: &str) -> Result<Vec<Line>, CameraFileError> {
             continue;
         }
         let indent = content.len() - trimmed.len();
-        if trimmed.contains('[') && !trimmed.contains(']') {
+        if opens_flow_sequence(trimmed) {
             open = Some(out.len());
         }
         out.push(Line { no, indent, text: trimmed.to_owned() });
@@ -155,6 +155,17 @@ fn logical_lines(text: &str) -> Result<Vec<Line>, CameraFileError> {
         return Err(syntax(out[k].no, "unterminated flow sequence `[`"));
     }
     Ok(out)
+}
+
+/// Whether the value of a `key: value` line is a flow sequence left open on this line
+/// (a `[` inside a quoted scalar does not count).
+fn opens_flow_sequence(line: &str) -> bool {
+    let Some(i) = line.find(": ") else { return false };
+    let mut value = line[i + 2..].trim_start();
+    if let Some(t) = value.strip_prefix("!!") {
+        value = t.find(' ').map_or("", |e| t[e..].trim_start());
+    }
+    value.starts_with('[') && !value.contains(']')
 }
 
 fn unquote(s: &str) -> String {

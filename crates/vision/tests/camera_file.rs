@@ -36,6 +36,9 @@ fn reads_opencv_tutorial_camera_params() {
     let f = parse_camera_file(&text).unwrap();
     let c = f.camera;
     assert_eq!((c.fx, c.fy, c.cx, c.cy), (628.158, 628.156, 324.099, 260.908));
+    // a bracket or a hash inside a quoted string is text, not a sequence or a comment
+    let quoted = format!("{text}info: \"see [notes # 3\"\nflags: 0\n");
+    assert_eq!(parse_camera_file(&quoted).unwrap().camera, c);
     assert_eq!(c.dist, [0.0995485, -0.206384, 0.00754589, 0.00336531, 0.0]);
     assert_eq!(f.avg_reprojection_error_px, None);
 }
