@@ -2,6 +2,7 @@
 //! tutorial file; write → read round trips in both formats; malformed and missing fields give
 //! errors that name the field; and (when the peers venv exists) OpenCV reads what we write.
 #![allow(clippy::unwrap_used)] // tests: a panic is the failure report
+#![allow(clippy::excessive_precision)] // literals copied verbatim from the files they check
 
 use std::path::PathBuf;
 use touchdown_vision::camera::CameraModel;
