@@ -15,6 +15,9 @@
 
 pub mod camera;
 pub mod camera_file;
+pub mod chessboard;
+pub mod detect;
 pub mod dictionary;
 pub mod marker;
+pub mod pose;
 pub mod rodrigues;
