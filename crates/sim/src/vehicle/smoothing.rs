@@ -1,0 +1,405 @@
+//! Jerk-limited trajectory generation, after the idea of PX4's `VelocitySmoothing` and
+//! `PositionSmoothing` (own implementation).
+//!
+//! [`JerkLimitedAxis`] drives one axis' (acceleration, velocity, position) towards a velocity
+//! setpoint along the time-optimal profile with bounded jerk and acceleration: jerk ±j until the
+//! acceleration peak, constant acceleration, then jerk ∓j back to zero acceleration exactly when
+//! the setpoint velocity is reached. The profile is recomputed from the current state at every
+//! call, so a changing setpoint is followed smoothly and nothing is ever reset; within one call
+//! the jerk is piecewise constant and integrated exactly.
+//!
+//! [`PositionSmoothing`] flies a straight line to a target and stops there: the velocity setpoint
+//! points from the trajectory's position to the target, its horizontal magnitude is the smallest of
+//! the cruise speed and the highest speed from which the trajectory can still stop within the
+//! remaining distance ([`max_speed_to_stop_mps`]), the vertical likewise with the vertical limits.
+//! Horizontal smoothing is done in the frame of the line (along / across), so a straight goto in
+//! any direction respects `MPC_ACC_HOR` and `MPC_JERK_AUTO` as a vector; when a new target arrives
+//! the state (which is a vector) is simply re-expressed in the new line's frame — the trajectory is
+//! not reset between gotos, exactly the property behind the paper's inter-waypoint spin effect.
+
+use nalgebra::{Vector2, Vector3};
+
+/// One axis of a jerk-limited trajectory.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct JerkLimitedAxis {
+    /// Acceleration (m/s²).
+    pub a: f64,
+    /// Velocity (m/s).
+    pub v: f64,
+    /// Position (m).
+    pub x: f64,
+}
+
+/// Constant-jerk integration of (a, v, x) over `t` seconds.
+fn integrate(s: &mut JerkLimitedAxis, jerk: f64, t: f64) {
+    if t <= 0.0 {
+        return;
+    }
+    s.x += s.v * t + 0.5 * s.a * t * t + jerk * t * t * t / 6.0;
+    s.v += s.a * t + 0.5 * jerk * t * t;
+    s.a += jerk * t;
+}
+
+impl JerkLimitedAxis {
+    /// An axis at rest at `x`.
+    pub fn at(x: f64) -> Self {
+        Self { a: 0.0, v: 0.0, x }
+    }
+
+    /// Advances by `dt_s` towards the velocity setpoint `v_sp` with jerk limit `j_max` and
+    /// acceleration limit `a_max` (both > 0).
+    pub fn update(&mut self, v_sp: f64, a_max: f64, j_max: f64, dt_s: f64) {
+        let mut remaining = dt_s;
+        // at most a few profile phases can start within one step; bounded loop
+        for _ in 0..6 {
+            if remaining <= 0.0 {
+                break;
+            }
+            // velocity reached if the acceleration were brought to zero now at max jerk
+            let v_zero_acc = self.v + self.a * self.a.abs() / (2.0 * j_max);
+            let dv = v_sp - v_zero_acc;
+            if dv.abs() < 1e-9 {
+                // ramp the acceleration to zero (the end phase)
+                let t_end = self.a.abs() / j_max;
+                let t = t_end.min(remaining);
+                integrate(self, -self.a.signum() * j_max, t);
+                if t >= t_end - 1e-15 {
+                    self.a = 0.0;
+                    self.v = v_sp;
+                    // the rest of the step at constant velocity
+                    integrate(self, 0.0, remaining - t);
+                    return;
+                }
+                return;
+            }
+            let dir = dv.signum();
+            let a0 = dir * self.a; // acceleration in the direction of travel
+            let delta = dir * (v_sp - self.v);
+            // peak acceleration without a constant phase: Ap² = j·Δ + a0²/2
+            let mut ap = (j_max * delta + 0.5 * a0 * a0).max(0.0).sqrt();
+            let mut t2 = 0.0;
+            if ap > a_max {
+                ap = a_max;
+                t2 = ((delta - (2.0 * a_max * a_max - a0 * a0) / (2.0 * j_max)) / a_max).max(0.0);
+            }
+            if a0 > ap {
+                // more acceleration than the profile allows (limit lowered): reduce it first
+                let t = ((a0 - ap) / j_max).min(remaining);
+                integrate(self, -dir * j_max, t);
+                remaining -= t;
+                continue;
+            }
+            let t1 = (ap - a0) / j_max;
+            let t3 = ap / j_max;
+            if t1 > 1e-12 {
+                let t = t1.min(remaining);
+                integrate(self, dir * j_max, t);
+                remaining -= t;
+                if remaining <= 0.0 {
+                    return;
+                }
+            }
+            if t2 > 1e-12 {
+                let t = t2.min(remaining);
+                integrate(self, 0.0, t);
+                remaining -= t;
+                if remaining <= 0.0 {
+                    return;
+                }
+            }
+            let t = t3.min(remaining);
+            integrate(self, -dir * j_max, t);
+            remaining -= t;
+            if t >= t3 - 1e-15 {
+                self.a = 0.0;
+                self.v = v_sp;
+            }
+        }
+        if remaining > 0.0 {
+            integrate(self, 0.0, remaining);
+        }
+    }
+}
+
+/// Highest speed (m/s) from which a jerk-limited profile (jerk `j`, acceleration `a`) starting at
+/// zero acceleration stops within `distance_m`, ending at speed `final_speed_mps`.
+///
+/// Derivation: braking from v with a trapezoidal acceleration profile takes `v/a + a/j` seconds
+/// and, the velocity profile being point-symmetric about its midpoint, covers
+/// `d = v²/(2a) + v·a/(2j)` (when `v ≥ a²/j`); with a triangular profile (`v < a²/j`) it covers
+/// `d = v·√(v/j)`. Solved here for v, with `final_speed` handled by braking to it instead of zero.
+pub fn max_speed_to_stop_mps(distance_m: f64, a: f64, j: f64, final_speed_mps: f64) -> f64 {
+    let d = distance_m.max(0.0);
+    // distance needed to slow from v to final_speed equals braking from (v − final) plus
+    // final·T; approximate conservatively by braking the whole difference (PX4 does likewise)
+    let v_tri_max = a * a / j;
+    let d_tri_max = v_tri_max * (v_tri_max / j).sqrt();
+    let dv = if d <= d_tri_max {
+        // d = v^(3/2) / √j  →  v = (d √j)^(2/3)
+        (d * j.sqrt()).powf(2.0 / 3.0)
+    } else {
+        // v² + (a²/j) v − 2 a d = 0
+        let b = a * a / j;
+        0.5 * (-b + (b * b + 8.0 * a * d).sqrt())
+    };
+    dv + final_speed_mps.max(0.0)
+}
+
+/// Velocity setpoint (m/s, signed along the axis towards the target) for an axis at `dist_m`
+/// (signed: positive = target ahead) from its target with velocity `v` and acceleration `a`.
+///
+/// The speed that still allows a stop is evaluated at the distance left once the current
+/// acceleration has been ramped to zero at maximum jerk; that makes the ideal braking profile a
+/// fixed point of the re-planning (a setpoint from the raw distance would overestimate the
+/// allowed speed mid-braking and end in a limit cycle around the target).
+pub fn approach_velocity_mps(dist_m: f64, v: f64, a: f64, a_max: f64, j_max: f64, cap_mps: f64) -> f64 {
+    let t = a.abs() / j_max;
+    let jerk = -a.signum() * j_max;
+    let ramp = v * t + 0.5 * a * t * t + jerk * t * t * t / 6.0;
+    let d_eff = dist_m - ramp;
+    cap_mps.min(max_speed_to_stop_mps(d_eff.abs(), a_max, j_max, 0.0)) * d_eff.signum()
+}
+
+/// Limits of the position smoothing.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct SmoothingLimits {
+    /// Horizontal cruise speed (m/s).
+    pub xy_speed_mps: f64,
+    /// Horizontal acceleration (m/s²).
+    pub xy_accel_mps2: f64,
+    /// Jerk, all axes (m/s³).
+    pub jerk_mps3: f64,
+    /// Climb speed (m/s).
+    pub up_speed_mps: f64,
+    /// Descent speed (m/s).
+    pub down_speed_mps: f64,
+    /// Upward acceleration (m/s²).
+    pub up_accel_mps2: f64,
+    /// Downward acceleration (m/s²).
+    pub down_accel_mps2: f64,
+    /// Final-approach gain (1/s, `MPC_XY_TRAJ_P`): within a few centimetres the trajectory is pulled
+    /// onto the target at `gain · distance` so that it settles exactly.
+    pub traj_p: f64,
+}
+
+/// The trajectory's setpoint at one instant.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct TrajectorySetpoint {
+    /// Position (NED, m).
+    pub p_ned_m: Vector3<f64>,
+    /// Velocity (NED, m/s).
+    pub v_ned_mps: Vector3<f64>,
+    /// Acceleration (NED, m/s²).
+    pub a_ned_mps2: Vector3<f64>,
+}
+
+/// Jerk-limited straight-line trajectory to a target (PX4 `PositionSmoothing`-like).
+#[derive(Clone, Debug)]
+pub struct PositionSmoothing {
+    /// Along-line and cross-line horizontal axes (positions relative to `origin_ne`).
+    along: JerkLimitedAxis,
+    cross: JerkLimitedAxis,
+    z: JerkLimitedAxis,
+    /// Unit vector of the current line (NE) and the origin of the line frame.
+    dir_ne: Vector2<f64>,
+    origin_ne: Vector2<f64>,
+}
+
+/// Within this horizontal distance of the target the final-approach gain takes over (m): well
+/// below the controller's tracking error, so it only removes the last residual of the profile.
+const SETTLE_RADIUS_M: f64 = 0.05;
+
+impl PositionSmoothing {
+    /// A trajectory at rest at `p_ned_m`.
+    pub fn at_rest(p_ned_m: &Vector3<f64>) -> Self {
+        Self {
+            along: JerkLimitedAxis::at(0.0),
+            cross: JerkLimitedAxis::at(0.0),
+            z: JerkLimitedAxis::at(p_ned_m.z),
+            dir_ne: Vector2::new(1.0, 0.0),
+            origin_ne: Vector2::new(p_ned_m.x, p_ned_m.y),
+        }
+    }
+
+    /// Resets the trajectory to a state (used when taking over from the ground or on mode
+    /// changes that PX4 also re-initialises from the vehicle state).
+    pub fn reset(&mut self, p_ned_m: &Vector3<f64>, v_ned_mps: &Vector3<f64>) {
+        *self = Self::at_rest(p_ned_m);
+        self.along.v = v_ned_mps.x;
+        self.cross.v = v_ned_mps.y;
+        self.z.v = v_ned_mps.z;
+    }
+
+    /// The current setpoint.
+    pub fn setpoint(&self) -> TrajectorySetpoint {
+        let d = self.dir_ne;
+        let c = Vector2::new(-d.y, d.x);
+        let p = self.origin_ne + d * self.along.x + c * self.cross.x;
+        let v = d * self.along.v + c * self.cross.v;
+        let a = d * self.along.a + c * self.cross.a;
+        TrajectorySetpoint {
+            p_ned_m: Vector3::new(p.x, p.y, self.z.x),
+            v_ned_mps: Vector3::new(v.x, v.y, self.z.v),
+            a_ned_mps2: Vector3::new(a.x, a.y, self.z.a),
+        }
+    }
+
+    /// Re-expresses the state in the frame of the line towards `target_ne`, without changing it.
+    fn align_to(&mut self, target_ne: &Vector2<f64>) {
+        let sp = self.setpoint();
+        let p = Vector2::new(sp.p_ned_m.x, sp.p_ned_m.y);
+        let to = target_ne - p;
+        let dist = to.norm();
+        if dist < 1e-6 {
+            return;
+        }
+        let d = to / dist;
+        if (d - self.dir_ne).norm() < 1e-12 {
+            return;
+        }
+        let c = Vector2::new(-d.y, d.x);
+        let v = Vector2::new(sp.v_ned_mps.x, sp.v_ned_mps.y);
+        let a = Vector2::new(sp.a_ned_mps2.x, sp.a_ned_mps2.y);
+        self.dir_ne = d;
+        self.origin_ne = p;
+        self.along = JerkLimitedAxis { a: a.dot(&d), v: v.dot(&d), x: 0.0 };
+        self.cross = JerkLimitedAxis { a: a.dot(&c), v: v.dot(&c), x: 0.0 };
+    }
+
+    /// Advances by `dt_s` towards `target_ned_m` (a `None` vertical target means "follow
+    /// `vz_override_mps`", used by land mode) and returns the new setpoint.
+    pub fn update(
+        &mut self,
+        target_ned_m: &Vector3<f64>,
+        vz_override_mps: Option<f64>,
+        lim: &SmoothingLimits,
+        dt_s: f64,
+    ) -> TrajectorySetpoint {
+        let target_ne = Vector2::new(target_ned_m.x, target_ned_m.y);
+        self.align_to(&target_ne);
+        let sp = self.setpoint();
+        let p_ne = Vector2::new(sp.p_ned_m.x, sp.p_ned_m.y);
+        let dist_xy = (target_ne - p_ne).norm();
+        let dz = target_ned_m.z - sp.p_ned_m.z;
+        // horizontal speed along the line: cruise, limited by the distance to stop
+        let v_xy = approach_velocity_mps(
+            dist_xy,
+            self.along.v,
+            self.along.a,
+            lim.xy_accel_mps2,
+            lim.jerk_mps3,
+            lim.xy_speed_mps,
+        );
+        // vertical
+        let (vz_sp, az_max) = match vz_override_mps {
+            Some(vz) => (vz, if vz >= 0.0 { lim.down_accel_mps2 } else { lim.up_accel_mps2 }),
+            None => {
+                let (speed, acc) = if dz >= 0.0 {
+                    (lim.down_speed_mps, lim.down_accel_mps2)
+                } else {
+                    (lim.up_speed_mps, lim.up_accel_mps2)
+                };
+                (approach_velocity_mps(dz, self.z.v, self.z.a, acc, lim.jerk_mps3, speed), acc)
+            }
+        };
+        // a straight 3D line: scale both so that the slower axis sets the pace
+        let (v_along, vz_sp) = if vz_override_mps.is_none() && v_xy > 1e-6 && vz_sp * dz > 1e-12 {
+            let t_xy = dist_xy / v_xy;
+            let t_z = dz.abs() / vz_sp.abs();
+            if t_xy < t_z { (v_xy * t_xy / t_z, vz_sp) } else { (v_xy, vz_sp * t_z / t_xy) }
+        } else {
+            (v_xy, vz_sp)
+        };
+        let v_h = sp.v_ned_mps.xy().norm();
+        if dist_xy < SETTLE_RADIUS_M && v_h <= 2.0 * lim.traj_p * SETTLE_RADIUS_M && sp.a_ned_mps2.xy().norm() < 0.1 {
+            // final approach: a first-order pull onto the target at MPC_XY_TRAJ_P, integrated
+            // exactly; accelerations here are below traj_p²·5 cm ≈ 0.01 m/s², so the jerk-limited
+            // profile has nothing left to shape. Snapped onto the target below 0.1 mm.
+            let new_dist = dist_xy * (-lim.traj_p * dt_s).exp();
+            if new_dist < 1e-4 {
+                self.origin_ne = target_ne;
+                self.along = JerkLimitedAxis::at(0.0);
+            } else {
+                self.origin_ne = target_ne - self.dir_ne * new_dist;
+                self.along = JerkLimitedAxis { a: 0.0, v: lim.traj_p * new_dist, x: 0.0 };
+            }
+            self.cross = JerkLimitedAxis::at(0.0);
+        } else {
+            // the line frame is re-anchored at the trajectory's position on every update, so the
+            // cross-line velocity (left over from a previous line) is simply braked to zero
+            self.along.update(v_along, lim.xy_accel_mps2, lim.jerk_mps3, dt_s);
+            self.cross.update(0.0, lim.xy_accel_mps2, lim.jerk_mps3, dt_s);
+        }
+        self.z.update(vz_sp, az_max, lim.jerk_mps3, dt_s);
+        if vz_override_mps.is_none() && dz.abs() < 1e-4 && self.z.v.abs() < 1e-3 && self.z.a.abs() < 1e-3 {
+            self.z = JerkLimitedAxis::at(target_ned_m.z);
+        }
+        self.setpoint()
+    }
+
+    /// Horizontal distance of the trajectory from a point (m).
+    pub fn distance_xy_m(&self, p_ned_m: &Vector3<f64>) -> f64 {
+        let sp = self.setpoint();
+        (sp.p_ned_m.x - p_ned_m.x).hypot(sp.p_ned_m.y - p_ned_m.y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_reaches_setpoint_within_limits() {
+        let mut s = JerkLimitedAxis::at(0.0);
+        let dt = 0.01;
+        let mut prev_a = 0.0;
+        for _ in 0..500 {
+            s.update(5.0, 3.0, 4.0, dt);
+            assert!(s.a.abs() <= 3.0 + 1e-9);
+            // the jerk over one step never exceeds the limit (exact integration)
+            assert!((s.a - prev_a).abs() <= 4.0 * dt + 1e-9, "{s:?} {prev_a}");
+            prev_a = s.a;
+        }
+        assert!((s.v - 5.0).abs() < 1e-9 && s.a.abs() < 1e-9, "{s:?}");
+    }
+
+    #[test]
+    fn stop_distance_formula_is_consistent_with_the_profile() {
+        // brake from v (a = 0) to zero and measure the distance; compare with the inverse formula
+        for &v0 in &[0.5, 1.0, 2.25, 5.0, 10.0] {
+            let mut s = JerkLimitedAxis { a: 0.0, v: v0, x: 0.0 };
+            for _ in 0..20_000 {
+                s.update(0.0, 3.0, 4.0, 0.001);
+            }
+            let v = max_speed_to_stop_mps(s.x, 3.0, 4.0, 0.0);
+            // exact integration: agreement to float precision
+            assert!((v - v0).abs() < 1e-6, "v0 {v0}: distance {} gives {v}", s.x);
+        }
+    }
+
+    #[test]
+    fn straight_line_stops_at_target() {
+        let lim = SmoothingLimits {
+            xy_speed_mps: 5.0,
+            xy_accel_mps2: 3.0,
+            jerk_mps3: 4.0,
+            up_speed_mps: 3.0,
+            down_speed_mps: 1.5,
+            up_accel_mps2: 4.0,
+            down_accel_mps2: 3.0,
+            traj_p: 0.5,
+        };
+        let mut p = PositionSmoothing::at_rest(&Vector3::new(0.0, 0.0, -10.0));
+        let target = Vector3::new(30.0, 40.0, -10.0);
+        let mut vmax: f64 = 0.0;
+        for _ in 0..3000 {
+            let sp = p.update(&target, None, &lim, 0.01);
+            let vh = sp.v_ned_mps.x.hypot(sp.v_ned_mps.y);
+            vmax = vmax.max(vh);
+            assert!(sp.a_ned_mps2.x.hypot(sp.a_ned_mps2.y) <= 3.0 + 1e-9);
+        }
+        let sp = p.setpoint();
+        assert!((sp.p_ned_m - target).norm() < 1e-9, "{:?} {:?}", sp, p);
+        assert!((vmax - 5.0).abs() < 1e-6, "{vmax}");
+    }
+}
