@@ -5,3 +5,7 @@
 //! navigation errors of an EKF2. Deterministic from a seed. Implements the seams of
 //! `touchdown-core` in-process.
 #![deny(missing_docs)]
+
+pub mod camera;
+pub mod render;
+pub mod scene;

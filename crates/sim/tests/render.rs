@@ -1,0 +1,251 @@
+//! Renderer contracts: geometry of edges, agreement of the adaptive and the brute-force
+//! supersampling, determinism across thread counts, special poses.
+
+use nalgebra::Vector3;
+use touchdown_core::euler::EulerZyx;
+use touchdown_core::image::GrayImage;
+use touchdown_core::rng::Rng;
+use touchdown_core::{Body, Camera, Ned, Pose};
+use touchdown_sim::camera::{SimCamera, SimCameraConfig};
+use touchdown_sim::render::{RenderError, RenderOptions, Renderer, ned_from_camera};
+use touchdown_sim::scene::{DistractorConfig, PrismConfig, Scene, SceneConfig};
+
+fn vehicle(n: f64, e: f64, d: f64, roll_deg: f64, pitch_deg: f64, yaw_deg: f64) -> Pose<Ned, Body> {
+    Pose::from_parts(EulerZyx::from_degrees(roll_deg, pitch_deg, yaw_deg).rotation(), Vector3::new(n, e, d))
+}
+
+fn flat_scene() -> SceneConfig {
+    let mut s = SceneConfig::default();
+    s.ground.textured = false;
+    s
+}
+
+fn busy_scene() -> SceneConfig {
+    let mut s = flat_scene();
+    s.helipad.pad_art = true;
+    s.calibration_target = Some(PrismConfig { center_ne_m: [1.0, 4.0], yaw_deg: 25.0, ..Default::default() });
+    s.distractors = vec![
+        DistractorConfig::Square { size_m: 0.7, center_ne_m: [-3.0, 2.0], yaw_deg: 17.0, albedo: 0.03 },
+        DistractorConfig::Marker {
+            dictionary: "5x5_1000".into(),
+            id: 3,
+            size_m: 0.5,
+            center_ne_m: [2.5, -3.0],
+            yaw_deg: -40.0,
+        },
+    ];
+    s
+}
+
+fn shoelace(p: &[[f64; 2]]) -> f64 {
+    let mut a = 0.0;
+    for k in 0..p.len() {
+        let (q, r) = (p[k], p[(k + 1) % p.len()]);
+        a += q[0] * r[1] - r[0] * q[1];
+    }
+    a.abs() / 2.0
+}
+
+/// The area a dark square covers in the rendered (linear) image equals the area of its ideal
+/// projection: any systematic shift of the edges by δ px changes the area by ≈ perimeter · δ.
+#[test]
+fn square_edges_are_where_the_geometry_says() {
+    let cases = [
+        // (square yaw, vehicle pose): axis-aligned edges at a fractional pixel offset, rotated
+        // edges, an oblique view
+        (0.0, vehicle(0.013, -0.021, -6.0, 0.0, 0.0, 0.0)),
+        (17.0, vehicle(0.1, 0.2, -5.0, 0.0, 0.0, 0.0)),
+        (33.0, vehicle(1.5, -0.9, -4.0, 12.0, -20.0, 40.0)),
+    ];
+    for (yaw, pose) in cases {
+        let mut cfg = flat_scene();
+        cfg.helipad.size_m = 0.01; // keep the helipad out of the way
+        cfg.helipad.quiet_zone_m = 0.0;
+        cfg.helipad.white_albedo = 0.2;
+        cfg.helipad.black_albedo = 0.2;
+        let (side, center) = (1.3, [1.0, -0.4]);
+        cfg.distractors =
+            vec![DistractorConfig::Square { size_m: side, center_ne_m: center, yaw_deg: yaw, albedo: 0.9 }];
+        let scene = Scene::new(&cfg, 0).unwrap();
+        let cam = SimCamera::new(&SimCameraConfig::default().without_noise()).unwrap();
+        let mut r = Renderer::new(&scene, &cam).unwrap();
+        let pc = ned_from_camera(&cam, &pose);
+        // corners of the square in NED (local x = East at yaw 0)
+        let (s, c) = (yaw as f64).to_radians().sin_cos();
+        let (ex, ey) = ((-s, c), (c, s));
+        let h = side / 2.0;
+        let corners: Vec<[f64; 2]> = [(-h, h), (h, h), (h, -h), (-h, -h)]
+            .iter()
+            .map(|&(x, y)| {
+                let p = [center[0] + x * ex.0 + y * ey.0, center[1] + x * ex.1 + y * ey.1, 0.0];
+                r.project_ned(&pc, &p).unwrap()
+            })
+            .collect();
+        assert!(corners.iter().all(|p| p[0] > 2.0 && p[0] < 637.0 && p[1] > 2.0 && p[1] < 477.0), "{corners:?}");
+        let expected = shoelace(&corners);
+        let perimeter: f64 = (0..4)
+            .map(|k| {
+                let (a, b) = (corners[k], corners[(k + 1) % 4]);
+                (a[0] - b[0]).hypot(a[1] - b[1])
+            })
+            .sum();
+        let rad = r.render_radiance(&pc).unwrap();
+        let covered: f64 = rad.iter().map(|&l| (l as f64 - 0.2) / (0.9 - 0.2)).sum();
+        let mean_shift_px = (covered - expected) / perimeter;
+        // 21-sample lattice: per-pixel coverage error ≤ 1/42 of a pixel, averaging along the
+        // edges; f32 radiance adds ~1e-7 per pixel. 0.01 px is 1/20 of OpenCV's own SUBPIX bias.
+        assert!(
+            mean_shift_px.abs() < 0.01,
+            "yaw {yaw}: covered {covered:.3} px² vs ideal {expected:.3} px² → mean edge shift {mean_shift_px:.4} px"
+        );
+    }
+}
+
+/// The adaptive renderer (one sample where the footprint is uniform) gives the same image as
+/// supersampling every pixel: the edge test never misses an edge. The texture is off because it
+/// is shaded band-limited at one sample on purpose.
+#[test]
+fn adaptive_equals_brute_force_supersampling() {
+    let scene = Scene::new(&busy_scene(), 1).unwrap();
+    for cam_cfg in [SimCameraConfig::default(), SimCameraConfig::paper_table2()] {
+        let cam = SimCamera::new(&cam_cfg.without_noise()).unwrap();
+        let mut fast = Renderer::new(&scene, &cam).unwrap();
+        let mut slow =
+            Renderer::with_options(&scene, &cam, RenderOptions { supersample_all: true, ..Default::default() })
+                .unwrap();
+        for pose in [
+            vehicle(0.0, 0.0, -3.0, 0.0, 0.0, 0.0),
+            vehicle(0.3, 1.0, -6.0, 15.0, -25.0, 70.0),
+            vehicle(-2.0, 3.0, -2.5, -10.0, -30.0, 200.0),
+            vehicle(1.0, 0.0, -8.0, 0.0, 60.0, 10.0), // horizon in view
+        ] {
+            let pc = ned_from_camera(&cam, &pose);
+            let a = fast.render_radiance(&pc).unwrap().to_vec();
+            let b = slow.render_radiance(&pc).unwrap();
+            let worst = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            // identical albedos summed in f32: differences are rounding only (≤ 21 ulp of 1)
+            assert!(worst < 1e-5, "worst radiance difference {worst}");
+        }
+    }
+}
+
+#[test]
+fn deterministic_and_thread_count_independent() {
+    let scene = Scene::new(&busy_scene(), 5).unwrap();
+    let mut textured = busy_scene();
+    textured.ground.textured = true;
+    let scene_t = Scene::new(&textured, 5).unwrap();
+    let cam = SimCamera::new(&SimCameraConfig::paper_table2()).unwrap();
+    let pose = ned_from_camera(&cam, &vehicle(0.5, 0.7, -5.0, 5.0, -10.0, 30.0));
+    let render_with = |threads: usize, scene: &Scene| -> GrayImage {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut r = Renderer::new(scene, &cam).unwrap();
+            let mut rng = Rng::new(42);
+            let mut img = GrayImage::default();
+            r.render(&pose, &mut rng, &mut img).unwrap();
+            // a second frame from the same generator differs (fresh noise)
+            let mut img2 = GrayImage::default();
+            r.render(&pose, &mut rng, &mut img2).unwrap();
+            assert_ne!(img, img2);
+            img
+        })
+    };
+    for s in [&scene, &scene_t] {
+        let one = render_with(1, s);
+        let two = render_with(2, s);
+        let three = render_with(3, s);
+        assert_eq!(one, two);
+        assert_eq!(one, three);
+    }
+    let other_seed = Scene::new(&textured, 6).unwrap();
+    assert_ne!(render_with(2, &scene_t), render_with(2, &other_seed));
+}
+
+#[test]
+fn special_poses() {
+    let scene = Scene::new(&SceneConfig::default(), 0).unwrap();
+    let cam = SimCamera::new(&SimCameraConfig::default().without_noise()).unwrap();
+    let mut r = Renderer::new(&scene, &cam).unwrap();
+    let mut rng = Rng::new(1);
+    let mut img = GrayImage::default();
+    // buried camera: black
+    r.render(&ned_from_camera(&cam, &vehicle(0.0, 0.0, 0.5, 0.0, 0.0, 0.0)), &mut rng, &mut img).unwrap();
+    assert!(img.data().iter().all(|&v| v == 0));
+    // looking straight up (pitch +180° of the downward camera = vehicle upside down): sky
+    r.render(&ned_from_camera(&cam, &vehicle(0.0, 0.0, -5.0, 180.0, 0.0, 0.0)), &mut rng, &mut img).unwrap();
+    let sky = (255.0 * 0.95f64.powf(1.0 / 1.5)).round() as u8;
+    assert!(img.data().iter().all(|&v| v == sky), "sky value {sky}");
+    // camera level (vehicle pitched up 90°): the horizon crosses the image centre row
+    r.render(&ned_from_camera(&cam, &vehicle(0.0, 0.0, -5.0, 0.0, 90.0, 0.0)), &mut rng, &mut img).unwrap();
+    assert!(img.row(100).iter().all(|&v| v == sky));
+    assert!(img.row(400).iter().all(|&v| v < sky));
+    // NaN pose: typed error
+    let bad: Pose<Ned, Camera> = Pose::from_translation([f64::NAN, 0.0, -3.0]);
+    assert_eq!(r.render(&bad, &mut rng, &mut img), Err(RenderError::NonFinitePose));
+}
+
+#[test]
+fn marker_truth_is_upright_and_centred_when_looking_down() {
+    let scene = Scene::new(&SceneConfig::default(), 0).unwrap();
+    let cam = SimCamera::new(&SimCameraConfig::default()).unwrap();
+    let r = Renderer::new(&scene, &cam).unwrap();
+    let pc = ned_from_camera(&cam, &vehicle(0.0, 0.0, -10.1, 0.0, 0.0, 0.0));
+    let c = r.marker_corners_px(&pc).unwrap();
+    // camera 10 m above the pad (0.1 m below the CG): side = f · 1 m / 10 m
+    let f = cam.model().fx;
+    let side = f / 10.0;
+    let expect = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]];
+    for (p, e) in c.iter().zip(expect) {
+        assert!((p[0] - (319.5 + e[0] * side)).abs() < 1e-9 && (p[1] - (239.5 + e[1] * side)).abs() < 1e-9, "{c:?}");
+    }
+    assert!(r.marker_fully_visible(&pc));
+    // nose East: the marker's North (its top) appears on the image's left
+    let pc = ned_from_camera(&cam, &vehicle(0.0, 0.0, -10.1, 0.0, 0.0, 90.0));
+    let c = r.marker_corners_px(&pc).unwrap();
+    assert!(c[0][0] < 319.5 && c[0][1] > 239.5, "TL (north-west) is bottom-left: {c:?}");
+}
+
+#[test]
+fn chessboard_corners_sit_on_rendered_saddles() {
+    let mut cfg = flat_scene();
+    cfg.calibration_target = Some(PrismConfig { center_ne_m: [0.0, 0.0], yaw_deg: 10.0, ..Default::default() });
+    let scene = Scene::new(&cfg, 0).unwrap();
+    let cam = SimCamera::new(&SimCameraConfig::default().without_noise()).unwrap();
+    let mut r = Renderer::new(&scene, &cam).unwrap();
+    let pc = ned_from_camera(&cam, &vehicle(0.2, 0.1, -5.0, 3.0, -4.0, 0.0));
+    let corners = r.chessboard_corners_px(&pc).unwrap();
+    assert_eq!(corners.len(), 40);
+    let mut img = GrayImage::default();
+    r.render(&pc, &mut Rng::new(0), &mut img).unwrap();
+    for (k, c) in corners.iter().enumerate() {
+        let [x, y] = c.unwrap();
+        // 3 px away along the diagonals the four quadrants alternate dark / bright
+        let at = |dx: f64, dy: f64| img.get((x + dx).round() as usize, (y + dy).round() as usize).unwrap() as i32;
+        let (a, b, c2, d) = (at(-3.0, -3.0), at(3.0, -3.0), at(3.0, 3.0), at(-3.0, 3.0));
+        assert!((a - b).abs() > 100 && (a - d).abs() > 100 && (a - c2).abs() < 20, "corner {k}: {a} {b} {c2} {d}");
+    }
+}
+
+#[test]
+fn motion_blur_averages_the_exposure() {
+    let scene = Scene::new(&SceneConfig::default(), 0).unwrap();
+    let cam = SimCamera::new(&SimCameraConfig::default().without_noise()).unwrap();
+    let mut r = Renderer::new(&scene, &cam).unwrap();
+    let p0 = ned_from_camera(&cam, &vehicle(0.0, 0.0, -5.0, 0.0, 0.0, 0.0));
+    let p1 = ned_from_camera(&cam, &vehicle(0.3, 0.0, -5.0, 0.0, 0.0, 0.0));
+    let (mut still, mut same, mut moved) = (GrayImage::default(), GrayImage::default(), GrayImage::default());
+    r.render(&p0, &mut Rng::new(0), &mut still).unwrap();
+    r.render_motion(&p0, &p0, &mut Rng::new(0), &mut same).unwrap();
+    assert_eq!(still, same, "no motion, no blur");
+    r.render_motion(&p0, &p1, &mut Rng::new(0), &mut moved).unwrap();
+    // a 0.3 m move at 5 m is ≈ 18 px of smear: the marker's black border row gets grey
+    let grads = |img: &GrayImage| -> i64 {
+        (1..479)
+            .map(|y| {
+                (0..640).map(|x| (img.get(x, y + 1).unwrap() as i64 - img.get(x, y).unwrap() as i64).abs()).sum::<i64>()
+            })
+            .sum()
+    };
+    assert!(grads(&moved) < grads(&still) * 8 / 10, "blur lowers vertical gradients");
+}
