@@ -334,12 +334,23 @@ impl FlightStack {
             return;
         }
 
-        // yaw: rate-limited towards the target heading
+        // yaw: towards the target heading (shortest way) at most at MPC_YAWRAUTO_MAX, with the
+        // rate changing at most at MPC_YAWRAUTO_ACC and braking so as to stop on the heading
         let max_rate = self.prm.mpc_yawrauto_max.to_radians();
+        let max_acc = self.prm.mpc_yawrauto_acc.to_radians();
         let err = wrap_pi(self.yaw_target_rad - self.yaw_sp_rad);
-        let step = err.clamp(-max_rate * dt_s, max_rate * dt_s);
-        self.yaw_sp_rad = wrap_pi(self.yaw_sp_rad + step);
-        self.yaw_rate_sp_radps = step / dt_s;
+        let brake_rate = (2.0 * max_acc * err.abs()).sqrt();
+        let want = err.signum() * max_rate.min(brake_rate);
+        let dr = max_acc * dt_s;
+        let rate = want.clamp(self.yaw_rate_sp_radps - dr, self.yaw_rate_sp_radps + dr);
+        if err.abs() <= (rate * dt_s).abs() && err.abs() < 4.0 * dr * dt_s {
+            // arriving within this step at a rate the acceleration limit can stop: snap
+            self.yaw_sp_rad = self.yaw_target_rad;
+            self.yaw_rate_sp_radps = 0.0;
+        } else {
+            self.yaw_sp_rad = wrap_pi(self.yaw_sp_rad + rate * dt_s);
+            self.yaw_rate_sp_radps = rate;
+        }
 
         let height_m = -est.p_ned_m.z;
         let (target, vz_override, up_speed) = match self.mode {

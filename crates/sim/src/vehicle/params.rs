@@ -142,6 +142,8 @@ pub struct Px4Params {
     pub mpc_xy_traj_p: f64,
     /// `MPC_YAWRAUTO_MAX`: maximum yaw rate in auto modes (°/s). Default 45.
     pub mpc_yawrauto_max: f64,
+    /// `MPC_YAWRAUTO_ACC`: maximum yaw acceleration in auto modes (°/s², PX4 ≥ v1.15). Default 60.
+    pub mpc_yawrauto_acc: f64,
     /// `MPC_TILTMAX_AIR`: maximum tilt (°). Default 45.
     pub mpc_tiltmax_air: f64,
     /// `MPC_THR_MIN`: minimum collective thrust in flight (fraction). Default 0.12.
@@ -224,6 +226,7 @@ impl Default for Px4Params {
             mpc_veld_lp: 5.0,
             mpc_xy_traj_p: 0.5,
             mpc_yawrauto_max: 45.0,
+            mpc_yawrauto_acc: 60.0,
             mpc_tiltmax_air: 45.0,
             mpc_thr_min: 0.12,
             mpc_thr_max: 1.0,
@@ -391,6 +394,7 @@ impl VehicleConfig {
         check_range("px4.MPC_VELD_LP", p.mpc_veld_lp, 0.5, 10.0)?;
         check_range("px4.MPC_XY_TRAJ_P", p.mpc_xy_traj_p, 0.1, 1.0)?;
         check_range("px4.MPC_YAWRAUTO_MAX", p.mpc_yawrauto_max, 5.0, 360.0)?;
+        check_range("px4.MPC_YAWRAUTO_ACC", p.mpc_yawrauto_acc, 5.0, 1800.0)?;
         check_range("px4.MPC_TILTMAX_AIR", p.mpc_tiltmax_air, 20.0, 89.0)?;
         check_range("px4.MPC_THR_MIN", p.mpc_thr_min, 0.05, 0.5)?;
         check_range("px4.MPC_THR_MAX", p.mpc_thr_max, hover, 1.0)?;

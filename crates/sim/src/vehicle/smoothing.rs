@@ -208,6 +208,9 @@ pub struct PositionSmoothing {
 /// Within this horizontal distance of the target the final-approach gain takes over (m): well
 /// below the controller's tracking error, so it only removes the last residual of the profile.
 const SETTLE_RADIUS_M: f64 = 0.05;
+/// The final approach starts only once the profile's acceleration is below this (m/s²): dropping
+/// it in one 10 ms step is then a jerk below 2 m/s³, inside `MPC_JERK_AUTO`.
+const SETTLE_ACCEL_MPS2: f64 = 0.02;
 
 impl PositionSmoothing {
     /// A trajectory at rest at `p_ned_m`.
@@ -311,10 +314,14 @@ impl PositionSmoothing {
             (v_xy, vz_sp)
         };
         let v_h = sp.v_ned_mps.xy().norm();
-        if dist_xy < SETTLE_RADIUS_M && v_h <= 2.0 * lim.traj_p * SETTLE_RADIUS_M && sp.a_ned_mps2.xy().norm() < 0.1 {
+        if dist_xy < SETTLE_RADIUS_M
+            && v_h <= 2.0 * lim.traj_p * SETTLE_RADIUS_M
+            && sp.a_ned_mps2.xy().norm() < SETTLE_ACCEL_MPS2
+        {
             // final approach: a first-order pull onto the target at MPC_XY_TRAJ_P, integrated
             // exactly; accelerations here are below traj_p²·5 cm ≈ 0.01 m/s², so the jerk-limited
-            // profile has nothing left to shape. Snapped onto the target below 0.1 mm.
+            // profile has nothing left to shape (entering drops at most SETTLE_ACCEL_MPS2 of
+            // acceleration in one step). Snapped onto the target below 0.1 mm.
             let new_dist = dist_xy * (-lim.traj_p * dt_s).exp();
             if new_dist < 1e-4 {
                 self.origin_ne = target_ne;

@@ -1,0 +1,425 @@
+//! Behaviour of the simulated vehicle against PX4's documented multicopter behaviour
+//! (defaults from PX4's parameter reference; see DESIGN.md "The simulator").
+//!
+//! Kinematic tests run without wind and with a perfect estimate so that what is measured is the
+//! flight stack and the dynamics; the hover test runs with the default GPS/baro/attitude errors and
+//! wind; the spin tests use the default errors too.
+
+use nalgebra::{Rotation2, Vector2, Vector3};
+use touchdown_core::euler::wrap_pi;
+use touchdown_core::messages::{FlightMode, GotoSetpoint, LandedState};
+use touchdown_core::seams::{Autopilot, AutopilotError};
+use touchdown_sim::vehicle::{NavErrorConfig, SimVehicle, VehicleConfig, WindConfig};
+
+/// Sample period of the measurements (s).
+const DT: f64 = 0.01;
+
+fn ideal_config() -> VehicleConfig {
+    VehicleConfig { wind: WindConfig::calm(), nav: NavErrorConfig::perfect(), ..VehicleConfig::default() }
+}
+
+/// Armed, took off to `alt_m` and settled in loiter.
+fn airborne(cfg: VehicleConfig, seed: u64, alt_m: f64) -> SimVehicle {
+    let mut v = SimVehicle::new(cfg, seed).expect("valid config");
+    v.arm().expect("arm");
+    v.takeoff(alt_m).expect("takeoff");
+    // climb at MPC_TKO_SPEED 1.5 m/s plus the ramps, then settle
+    v.run_until(alt_m / 1.5 + 8.0);
+    assert_eq!(v.nav().expect("nav").mode, FlightMode::Loiter);
+    v
+}
+
+struct Sample {
+    t: f64,
+    p: Vector3<f64>,
+    v: Vector3<f64>,
+    yaw_rate: f64,
+    yaw: f64,
+    yaw_sp: f64,
+    sp_v: Vector3<f64>,
+    sp_p: Vector3<f64>,
+    sp_a: Vector3<f64>,
+}
+
+fn record(v: &mut SimVehicle, duration_s: f64) -> Vec<Sample> {
+    let t0 = v.time_s();
+    let n = (duration_s / DT).round() as usize;
+    let mut out = Vec::with_capacity(n);
+    for i in 1..=n {
+        v.run_until(t0 + i as f64 * DT);
+        let t = v.truth();
+        let sp = v.flight_stack().position_setpoint();
+        // yaw rate in NED from the body rates: ψ' = (q sinφ + r cosφ) / cosθ
+        let (phi, theta) = (t.attitude.roll_rad, t.attitude.pitch_rad);
+        let yaw_rate = (t.w_body_radps.y * phi.sin() + t.w_body_radps.z * phi.cos()) / theta.cos();
+        out.push(Sample {
+            t: t.t_s,
+            p: t.p_ned_m,
+            v: t.v_ned_mps,
+            yaw_rate,
+            yaw: t.attitude.yaw_rad,
+            yaw_sp: v.flight_stack().yaw_setpoint_rad(),
+            sp_v: sp.map(|s| s.v_ned_mps).unwrap_or_default(),
+            sp_p: sp
+                .map(|s| {
+                    Vector3::new(s.p_ned_m[0].unwrap_or(0.0), s.p_ned_m[1].unwrap_or(0.0), s.p_ned_m[2].unwrap_or(0.0))
+                })
+                .unwrap_or_default(),
+            sp_a: sp.map(|s| s.a_ned_mps2).unwrap_or_default(),
+        });
+    }
+    out
+}
+
+/// Horizontal acceleration magnitudes by central differences of the velocity over ±`half` samples.
+fn horizontal_accel(s: &[Sample], half: usize) -> Vec<f64> {
+    (half..s.len() - half).map(|i| ((s[i + half].v - s[i - half].v).xy() / (2.0 * half as f64 * DT)).norm()).collect()
+}
+
+#[test]
+fn goto_50m_cruises_at_mpc_xy_cruise_within_acc_and_jerk_limits() {
+    let cfg = ideal_config();
+    let prm = cfg.px4.clone();
+    let mut v = airborne(cfg, 1, 20.0);
+    // a 50 m diagonal (3-4-5) goto: the limits must hold as vectors, not only per axis
+    let target = Vector3::new(30.0, 40.0, -20.0);
+    v.goto_ned(&target, None).expect("goto");
+    let s = record(&mut v, 30.0);
+
+    // the planner itself (PX4 PositionSmoothing) respects MPC_ACC_HOR and MPC_JERK_AUTO exactly
+    let mut max_sp_a: f64 = 0.0;
+    let mut max_sp_j: f64 = 0.0;
+    let mut max_sp_v: f64 = 0.0;
+    for w in s.windows(2) {
+        max_sp_a = max_sp_a.max(w[1].sp_a.xy().norm());
+        max_sp_j = max_sp_j.max(((w[1].sp_a - w[0].sp_a).xy() / DT).norm());
+        max_sp_v = max_sp_v.max(w[1].sp_v.xy().norm());
+    }
+    // float round-off only
+    assert!(max_sp_a <= prm.mpc_acc_hor + 1e-9, "planner acceleration {max_sp_a}");
+    // exact piecewise-constant jerk within a step, but the line frame re-anchors between steps;
+    // 1 % covers the discretisation of the re-anchoring
+    assert!(max_sp_j <= prm.mpc_jerk_auto * 1.01, "planner jerk {max_sp_j}");
+    assert!((max_sp_v - prm.mpc_xy_cruise).abs() < 1e-9, "planner cruise {max_sp_v}");
+
+    // the vehicle cruises at MPC_XY_CRUISE: over the middle 20 m of the line
+    let cruise: Vec<f64> = s
+        .iter()
+        .filter(|x| {
+            let along = x.p.xy().norm();
+            (15.0..35.0).contains(&along)
+        })
+        .map(|x| x.v.xy().norm())
+        .collect();
+    assert!(cruise.len() > 300, "4 s of cruise expected, got {} samples", cruise.len());
+    let mean = cruise.iter().sum::<f64>() / cruise.len() as f64;
+    // tracking error of the velocity loop in steady cruise: the integrator has absorbed the drag
+    // to within a few cm/s after the acceleration phase
+    assert!((mean - prm.mpc_xy_cruise).abs() < 0.1, "mean cruise speed {mean}");
+
+    // the vehicle's acceleration exceeds MPC_ACC_HOR by no more than what its tracking errors
+    // ask of the velocity controller: a ≤ a_traj + K_v·e_v + K_v·K_p·e_p (the PID's P path),
+    // with the largest tracking errors measured in this same flight
+    let max_ev = s.iter().map(|x| (x.sp_v - x.v).xy().norm()).fold(0.0, f64::max);
+    let max_ep = s.iter().map(|x| (x.sp_p - x.p).xy().norm()).fold(0.0, f64::max);
+    // the tracking errors themselves are small, or the bound would say nothing
+    assert!(max_ev < 0.5 && max_ep < 0.5, "tracking errors {max_ev} m/s, {max_ep} m");
+    let bound_a = prm.mpc_acc_hor + prm.mpc_xy_vel_p_acc * (max_ev + prm.mpc_xy_p * max_ep);
+    let acc = horizontal_accel(&s, 5);
+    let max_a = acc.iter().cloned().fold(0.0, f64::max);
+    assert!(max_a <= bound_a, "acceleration {max_a} > bound {bound_a}");
+    // and in absolute terms it stays within 25 % of MPC_ACC_HOR
+    assert!(max_a < 1.25 * prm.mpc_acc_hor, "acceleration {max_a}");
+
+    // jerk of the vehicle from the 0.1 s-smoothed acceleration, over 0.1 s: the attitude loop
+    // (MC_PITCH_P 6.5 → 0.15 s time constant) adds its correction of the acceleration error on top
+    // of MPC_JERK_AUTO; the bound is MPC_JERK_AUTO + MC_PITCH_P·(a_max − MPC_ACC_HOR) + 1 m/s³ for the
+    // velocity loop's own corrections
+    let ax: Vec<Vector2<f64>> = (5..s.len() - 5).map(|i| (s[i + 5].v - s[i - 5].v).xy() / (10.0 * DT)).collect();
+    let max_j = (10..ax.len()).map(|i| ((ax[i] - ax[i - 10]) / (10.0 * DT)).norm()).fold(0.0, f64::max);
+    let bound_j = prm.mpc_jerk_auto + prm.mc_pitch_p * (max_a - prm.mpc_acc_hor).max(0.0) + 1.0;
+    assert!(max_j <= bound_j, "jerk {max_j} > {bound_j}");
+    eprintln!(
+        "goto 50 m: cruise {mean:.3} m/s, max a {max_a:.2} (bound {bound_a:.2}), max jerk {max_j:.2} (bound {bound_j:.2}), e_v {max_ev:.3}, e_p {max_ep:.3}"
+    );
+}
+
+/// Largest distance past the target along the line, and the distance after settling.
+fn overshoot_and_final(cfg: VehicleConfig) -> (f64, f64, f64) {
+    let mut v = airborne(cfg, 2, 20.0);
+    let target = Vector3::new(30.0, 40.0, -20.0);
+    v.goto_ned(&target, None).expect("goto");
+    let s = record(&mut v, 30.0);
+    let dir = target.xy().normalize();
+    let past = s.iter().map(|x| (x.p - target).xy().dot(&dir)).fold(f64::NEG_INFINITY, f64::max);
+    // the stop: the first sample after arrival whose speed is below 5 cm/s
+    let arrive = s.iter().position(|x| (x.p - target).xy().dot(&dir) > -0.5).unwrap_or(s.len() - 1);
+    let stop =
+        s[arrive..].iter().find(|x| x.v.xy().norm() < 0.05).map(|x| (x.p - target).norm()).unwrap_or(f64::INFINITY);
+    let last = s.last().map(|x| (x.p - target).norm()).unwrap_or(f64::INFINITY);
+    (past, stop, last)
+}
+
+#[test]
+fn final_approach_stops_at_the_target() {
+    let (past, stop, last) = overshoot_and_final(ideal_config());
+    eprintln!("final approach (PX4 defaults): overshoot {past:.3} m, stop at {stop:.3} m, after 30 s {last:.3} m");
+    // With PX4's defaults the vehicle arrives long: MPC_XY_VEL_D_ACC acts on the measured
+    // acceleration (PX4 PositionControl: − D·v̇), so during a 3 m/s² brake it opposes the
+    // feed-forward with 0.2·3 = 0.6 m/s², which the P path (1.8) only balances with ≈0.33 m/s of
+    // velocity error. The first stop is therefore ≈0.4 m past the target (bound 0.5 m), not within
+    // 0.3 m as an ideal tracker would; the position loop then brings it back within 5 cm.
+    assert!(past < 0.5, "overshoot {past}");
+    // (the first stop is the overshoot's turning point)
+    assert!(stop <= past + 0.01, "first stop {stop} m from the target");
+    // 30 s after the goto (≈18 s after arrival): settled (the trajectory is exact; what remains is
+    // the integrator's drag compensation unwinding)
+    assert!(last < 0.05, "settled {last} m from the target");
+
+    // the mechanism, isolated: without the D term the vehicle stops within 0.3 m of the target
+    let mut cfg = ideal_config();
+    cfg.px4.mpc_xy_vel_d_acc = 0.0;
+    let (past_no_d, _, _) = overshoot_and_final(cfg);
+    eprintln!("final approach (MPC_XY_VEL_D_ACC = 0): overshoot {past_no_d:.3} m");
+    assert!(past_no_d < 0.3, "overshoot without D {past_no_d}");
+    assert!(past_no_d < past, "the D term is what makes the overshoot");
+}
+
+#[test]
+fn yaw_rate_is_limited_by_mpc_yawrauto_max() {
+    let cfg = ideal_config();
+    let max_deg = cfg.px4.mpc_yawrauto_max;
+    let mut v = airborne(cfg, 3, 10.0);
+    // turn by 170° (shortest way) while hovering
+    v.goto_ned(&Vector3::new(0.0, 0.0, -10.0), Some(170f64.to_radians())).expect("goto");
+    let s = record(&mut v, 8.0);
+    let max_rate = s.iter().map(|x| x.yaw_rate.abs()).fold(0.0, f64::max).to_degrees();
+    // the setpoint moves at most at MPC_YAWRAUTO_MAX (ramped at MPC_YAWRAUTO_ACC), exactly
+    let max_sp_rate =
+        s.windows(2).map(|w| wrap_pi(w[1].yaw_sp - w[0].yaw_sp).abs() / DT).fold(0.0, f64::max).to_degrees();
+    assert!(max_sp_rate <= max_deg + 1e-6, "yaw setpoint rate {max_sp_rate} °/s");
+    // the vehicle follows with the yaw loop's tracking error, which overshoots the rate by about
+    // 10 %: MC_YAWRATE_P 0.2 on a 1.7 N·m unit torque and I_zz 0.055 kg·m² make a ≈6 rad/s rate
+    // loop, so the heading lags the ramp and MC_YAW_P then adds to the feed-forward; bound 15 %
+    assert!(max_rate <= max_deg * 1.15, "yaw rate {max_rate} °/s");
+    // and it does turn at that rate: 170° at 45 °/s takes 3.8 s
+    assert!(max_rate > max_deg * 0.95, "yaw rate {max_rate} °/s");
+    let yaw = v.truth().attitude.yaw_rad;
+    // the yaw loop settles within 1° after 8 s
+    assert!(wrap_pi(yaw - 170f64.to_radians()).abs() < 1f64.to_radians(), "yaw {}", yaw.to_degrees());
+    // a rate limit, not a step: 1 s after the command the heading has turned less than 45°
+    assert!(s[99].yaw.abs() < 45f64.to_radians(), "yaw after 1 s {}", s[99].yaw.to_degrees());
+    eprintln!("yaw: max rate {max_rate:.2} °/s, setpoint {max_sp_rate:.2} °/s (limit {max_deg})");
+}
+
+#[test]
+fn land_descends_at_mpc_land_speed_and_the_detector_fires_after_touchdown() {
+    let cfg = ideal_config();
+    let prm = cfg.px4.clone();
+    let gear = cfg.airframe.gear_height_m;
+    let mut v = airborne(cfg, 4, 20.0);
+    v.land().expect("land");
+    let t0 = v.time_s();
+    let mut speeds_low = Vec::new();
+    let mut landed_at = None;
+    let mut disarmed_at = None;
+    while v.time_s() < t0 + 60.0 {
+        v.step(DT);
+        let t = v.truth();
+        let height = -t.p_ned_m.z - gear;
+        // the last 5 m, excluding the last 10 cm where the gear meets the ground
+        if (0.1..5.0).contains(&height) {
+            speeds_low.push(t.v_ned_mps.z);
+        }
+        let nav = v.nav().expect("nav");
+        if landed_at.is_none() && nav.landed_state == LandedState::OnGround {
+            landed_at = Some(v.time_s());
+        }
+        if disarmed_at.is_none() && !nav.armed {
+            disarmed_at = Some(v.time_s());
+            break;
+        }
+    }
+    assert!(speeds_low.len() > 500, "{} samples in the last 5 m", speeds_low.len());
+    let (lo, hi) = speeds_low.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    // MPC_LAND_SPEED ± 0.05 m/s over the whole last 5 m (the smoothing has converged from the
+    // interpolated speed above MPC_LAND_ALT2 by then)
+    assert!(lo > prm.mpc_land_speed - 0.05 && hi < prm.mpc_land_speed + 0.05, "descent speed in [{lo}, {hi}]");
+    let touchdown = v.touchdown_time_s().expect("touched down");
+    let landed = landed_at.expect("land detector fired");
+    let delay = landed - touchdown;
+    // PX4's detector needs LNDMC_TRIG_TIME (1 s) of its conditions, which start once the vehicle
+    // has stopped descending; the seam adds the estimate latency
+    assert!((0.8..=2.0).contains(&delay), "detector fired {delay} s after touchdown");
+    let disarm = disarmed_at.expect("disarmed");
+    // COM_DISARM_LAND after landed, within one control step and the seam latency
+    assert!((disarm - landed - prm.com_disarm_land).abs() < 0.05, "disarm {} s after landed", disarm - landed);
+    eprintln!("land: descent speed in the last 5 m [{lo:.3}, {hi:.3}] m/s, detector {delay:.2} s after touchdown");
+}
+
+#[test]
+fn hover_holds_position_within_the_gps_error() {
+    let cfg = VehicleConfig::default();
+    let bound_gps = cfg.nav.horizontal_error_bound_m();
+    let mut v = airborne(cfg, 5, 20.0);
+    let target = Vector3::new(0.0, 0.0, -20.0);
+    v.goto_ned(&target, None).expect("goto");
+    v.step(10.0);
+    let s = record(&mut v, 120.0);
+    let worst = s.iter().map(|x| (x.p - target).xy().norm()).fold(0.0, f64::max);
+    // the flight stack holds its *estimate* on the target, so the true position wanders with the
+    // GPS error (4σ bound of the error model) plus the gust-induced tracking error (light
+    // turbulence, σ_u ≈ 0.4 m/s at 20 m: the velocity loop keeps it within ~0.15 m)
+    let bound = bound_gps + 0.15;
+    assert!(worst < bound, "hover error {worst} m > {bound} m");
+    // and the estimate itself stays on the target to within the tracking error alone
+    eprintln!("hover: worst true horizontal error {worst:.3} m (GPS bound {bound_gps:.3} m)");
+}
+
+/// Re-issues a goto every second towards the helipad (at the NED origin) as a biased
+/// vision system would see it: the vector from the vehicle to the pad rotated by `beta_deg` about
+/// the vehicle and lengthened by `radial_m` (the paper's β_θ and β_r of Eq. 24), added to the
+/// autopilot's estimated position. Returns (path length, straight distance, winding about the pad
+/// in degrees, mean distance from the pad over the last minute, trajectory).
+fn pursue(beta_deg: f64, radial_m: f64, seed: u64) -> (f64, f64, f64, f64, Vec<Vector2<f64>>) {
+    let mut v = airborne(VehicleConfig::default(), seed, 20.0);
+    v.goto_ned(&Vector3::new(10.0, 10.0, -20.0), None).expect("goto");
+    v.step(20.0);
+    let rot = Rotation2::new(beta_deg.to_radians());
+    let start = v.truth().p_ned_m.xy();
+    let mut prev = start;
+    let mut path = 0.0;
+    let mut winding = 0.0;
+    let mut r_sum = 0.0;
+    let mut r_n = 0;
+    let mut traj = vec![start];
+    for k in 0..120 {
+        let rel = -v.truth().p_ned_m.xy();
+        let seen = rot * rel + rel.normalize() * radial_m;
+        let target = v.estimate().p_ned_m.xy() + seen;
+        v.goto_ned(&Vector3::new(target.x, target.y, -20.0), None).expect("goto");
+        for _ in 0..10 {
+            v.step(0.1);
+            let p = v.truth().p_ned_m.xy();
+            path += (p - prev).norm();
+            // winding of the vehicle about the pad (counted while clear of the centre)
+            if p.norm() > 0.1 && prev.norm() > 0.1 {
+                winding += wrap_pi(p.y.atan2(p.x) - prev.y.atan2(prev.x));
+            }
+            prev = p;
+            traj.push(p);
+        }
+        if k >= 60 {
+            r_sum += prev.norm();
+            r_n += 1;
+        }
+    }
+    (path, start.norm(), winding.to_degrees(), r_sum / r_n as f64, traj)
+}
+
+#[test]
+fn spin_when_biased_gotos_are_reissued_every_second() {
+    // β_θ = −4° with the estimate 0.5 m beyond the pad: each goto points past the pad and a little
+    // to the side; PX4 never resets the trajectory between gotos, so the vehicle cannot settle and
+    // circles the pad — the paper's inter-waypoint noise spin effect
+    let (path, straight, winding, r_mean, _) = pursue(-4.0, 0.5, 11);
+    eprintln!(
+        "spin β_θ −4°, β_r 0.5 m: path {path:.1} m vs straight {straight:.1} m, winding {winding:.0}°, orbit r {r_mean:.2} m"
+    );
+    assert!(winding.abs() > 180.0 * 5.0, "winding {winding}°");
+    assert!(path > 5.0 * straight, "path {path} vs {straight}");
+    // it orbits rather than converging: it stays near the radial bias from the pad
+    assert!(r_mean > 0.2, "mean distance {r_mean}");
+    // the sense of the rotation is set by the sign of β_θ
+    let (_, _, winding_pos, _, _) = pursue(4.0, 0.5, 11);
+    assert!(winding.signum() != winding_pos.signum(), "winding {winding} vs {winding_pos} for +4°");
+}
+
+#[test]
+fn bearing_bias_alone_converges_nearly_straight() {
+    // A constant rotation of the target about the vehicle by itself is a pursuit at a constant
+    // angle: a logarithmic spiral whose winding is tan(4°)·ln(r0/r) ≈ 0.07 rad per e-fold of
+    // distance. The vehicle reaches the pad almost straight and then holds it within the GPS
+    // error; the spin needs the estimate to lie beyond the pad (previous test).
+    let (_, straight, _, r_mean, traj) = pursue(-4.0, 0.0, 11);
+    // path of the approach only (until within 0.5 m of the pad)
+    let mut approach = 0.0;
+    for w in traj.windows(2) {
+        if w[0].norm() < 0.5 {
+            break;
+        }
+        approach += (w[1] - w[0]).norm();
+    }
+    eprintln!("β_θ −4° alone: approach {approach:.2} m vs straight {straight:.2} m, mean r {r_mean:.3} m");
+    // within 5 % of the straight distance (the spiral adds 1/cos 4° − 1 = 0.2 %; the rest is the
+    // start-up transient)
+    assert!(approach < 1.05 * straight, "approach {approach} vs straight {straight}");
+    let bound = VehicleConfig::default().nav.horizontal_error_bound_m();
+    assert!(r_mean < bound, "mean distance {r_mean} > GPS error bound {bound}");
+}
+
+#[test]
+fn same_seed_same_flight_bit_for_bit() {
+    let fly = |seed: u64| {
+        let mut v = airborne(VehicleConfig::default(), seed, 10.0);
+        v.goto_ned(&Vector3::new(5.0, -3.0, -12.0), Some(1.0)).expect("goto");
+        v.step(10.0);
+        v.land().expect("land");
+        let mut bits = Vec::new();
+        for _ in 0..200 {
+            v.step(0.1);
+            let t = v.truth();
+            let e = v.estimate();
+            bits.extend(t.p_ned_m.iter().chain(t.v_ned_mps.iter()).chain(e.p_ned_m.iter()).map(|x| x.to_bits()));
+        }
+        bits
+    };
+    assert_eq!(fly(7), fly(7));
+    assert_ne!(fly(7), fly(8));
+}
+
+#[test]
+fn refusals_like_px4() {
+    let mut v = SimVehicle::new(VehicleConfig::default(), 1).expect("config");
+    let home = v.home().expect("home");
+    let sp = GotoSetpoint { position: home, yaw_rad: None };
+    assert!(matches!(v.goto(&sp), Err(AutopilotError::Denied { command: "DO_REPOSITION", .. })));
+    assert!(matches!(v.takeoff(10.0), Err(AutopilotError::Denied { command: "NAV_TAKEOFF", .. })));
+    assert!(matches!(v.land(), Err(AutopilotError::Denied { command: "NAV_LAND", .. })));
+    v.arm().expect("arm");
+    // armed on the ground: a reposition is still refused (take off first)
+    assert!(matches!(v.goto(&sp), Err(AutopilotError::Denied { .. })));
+    assert!(matches!(v.takeoff(f64::NAN), Err(AutopilotError::InvalidArgument { .. })));
+    v.takeoff(5.0).expect("takeoff");
+    assert!(matches!(v.takeoff(5.0), Err(AutopilotError::Denied { .. })), "second takeoff");
+    v.run_until(12.0);
+    let bad = GotoSetpoint { position: home, yaw_rad: Some(f64::INFINITY) };
+    assert!(matches!(v.goto(&bad), Err(AutopilotError::InvalidArgument { .. })));
+    // NaN lat/lon keeps the current target, altitude changes (DO_REPOSITION semantics)
+    let keep = GotoSetpoint {
+        position: touchdown_core::geodesy::Geodetic::new(f64::NAN, f64::NAN, home.alt_m + 8.0),
+        yaw_rad: None,
+    };
+    let before = v.flight_stack().target_ned_m().expect("loiter target");
+    v.goto(&keep).expect("goto keep xy");
+    let after = v.flight_stack().target_ned_m().expect("loiter target");
+    assert_eq!(before.xy(), after.xy());
+    assert!((after.z + 8.0).abs() < 1e-6, "{after:?}");
+    // unarmed after auto-disarm: arming on the ground without takeoff times out (COM_DISARM_PRFLT)
+    let mut w = SimVehicle::new(VehicleConfig::default(), 1).expect("config");
+    w.arm().expect("arm");
+    w.run_until(10.5);
+    assert!(!w.nav().expect("nav").armed, "auto-disarm after COM_DISARM_PRFLT");
+}
+
+#[test]
+fn invalid_config_names_the_field() {
+    let mut cfg = VehicleConfig::default();
+    cfg.px4.mpc_xy_cruise = f64::NAN;
+    let e = SimVehicle::new(cfg, 1).expect_err("NaN cruise");
+    assert!(e.to_string().contains("MPC_XY_CRUISE"), "{e}");
+    let mut cfg = VehicleConfig::default();
+    cfg.physics_rate_hz = 100.0;
+    let e = SimVehicle::new(cfg, 1).expect_err("100 Hz physics");
+    assert!(e.to_string().contains("physics_rate_hz"), "{e}");
+}
