@@ -9,3 +9,4 @@
 pub mod camera;
 pub mod render;
 pub mod scene;
+pub mod vehicle;
