@@ -232,27 +232,23 @@ impl CameraModel {
             return Err(CameraError::NotFinite { field: "distorted point" });
         }
         let tol = UNDISTORT_TOLERANCE * xd.abs().max(yd.abs()).max(1.0);
-        let residual_of = |x: f64, y: f64| {
-            let (u, v) = self.distort_normalized(x, y);
-            (u - xd, v - yd)
+        // one evaluation of the distortion and its Jacobian per trial point
+        let eval = |x: f64, y: f64| {
+            let ((u, v), jac) = self.distort_normalized_with_jacobian(x, y);
+            let (ex, ey) = (u - xd, v - yd);
+            (ex, ey, ex.abs().max(ey.abs()), jac)
         };
         let (mut x, mut y) = (xd, yd);
-        let (mut ex, mut ey) = residual_of(x, y);
-        let mut err = ex.abs().max(ey.abs());
+        let (mut ex, mut ey, mut err, mut jac) = eval(x, y);
         for it in 0..=UNDISTORT_MAX_ITERATIONS {
+            let det = jac.determinant();
             if err <= tol {
-                let (_, jac) = self.distort_normalized_with_jacobian(x, y);
-                if jac.determinant() > 0.0 {
+                if det > 0.0 {
                     return Ok([x, y]);
                 }
                 return Err(CameraError::UndistortNotConverged { iterations: it, residual: err });
             }
-            if it == UNDISTORT_MAX_ITERATIONS {
-                break;
-            }
-            let (_, jac) = self.distort_normalized_with_jacobian(x, y);
-            let det = jac.determinant();
-            if !(det.is_finite() && det.abs() > f64::MIN_POSITIVE) {
+            if it == UNDISTORT_MAX_ITERATIONS || !(det.is_finite() && det.abs() > f64::MIN_POSITIVE) {
                 return Err(CameraError::UndistortNotConverged { iterations: it, residual: err });
             }
             // Newton step: J · δ = −e
@@ -263,10 +259,10 @@ impl CameraModel {
             // step halving: at most 30 halvings (2^-30 ≈ 1e-9 of the Newton step)
             for _ in 0..30 {
                 let (nx, ny) = (x + scale * dx, y + scale * dy);
-                let (nex, ney) = residual_of(nx, ny);
-                let nerr = nex.abs().max(ney.abs());
-                if nerr < err {
-                    (x, y, ex, ey, err) = (nx, ny, nex, ney, nerr);
+                let trial = eval(nx, ny);
+                if trial.2 < err {
+                    (x, y) = (nx, ny);
+                    (ex, ey, err, jac) = trial;
                     improved = true;
                     break;
                 }
