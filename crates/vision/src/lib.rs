@@ -13,6 +13,7 @@
 //! - rvec/tvec as OpenCV: `p_camera = R(rvec) · p_marker + tvec`.
 #![deny(missing_docs)]
 
+pub mod calibrate;
 pub mod camera;
 pub mod camera_file;
 pub mod chessboard;
