@@ -1,0 +1,474 @@
+//! ArUco marker detection (the paper's Sec. 2.1, following OpenCV's `ArucoDetector`).
+//!
+//! Pipeline, per frame:
+//! 1. one integral image; adaptive mean threshold (inverted, constant C) at each window size
+//!    `adaptive_thresh_win_size_min..=max` step `step` ([`threshold`]);
+//! 2. border following on each binary image ([`contours`]), every outer and hole border;
+//! 3. Douglas–Peucker approximation and OpenCV's convex-quadrilateral rules ([`quad`]);
+//! 4. candidates sorted by size, largest first; one too close to an accepted marker is skipped
+//!    (OpenCV's near-duplicate rule, `min_marker_distance_rate`), one identical to a candidate
+//!    that already failed is not decoded again;
+//! 5. perspective removal by the homography of Eq. 3, Otsu binarisation, border check and
+//!    identification in all four rotations within `floor(max_correction_bits ×
+//!    error_correction_rate)` bits ([`bits`]);
+//! 6. sub-pixel corner refinement by fitting lines to the sub-pixel edge of the black border
+//!    ([`refine`]).
+//!
+//! [`ArucoDetector`] owns every buffer: after the first frames of a given size, detection
+//! allocates nothing.
+//!
+//! # Differences from OpenCV (on purpose)
+//! - Corner refinement is on by default ([`CornerRefinement::Edges`]; OpenCV's default is none,
+//!   which leaves integer corners half a pixel inside the marker).
+//! - The threshold box is clipped at the image edges instead of replicating the border.
+//! - Near-duplicates: instead of grouping candidates and decoding the largest of each group, every
+//!   candidate is tried largest first and suppressed only by an *accepted* marker, so a group whose
+//!   largest member fails to decode can still be found through another member.
+//! - Bits are sampled with bilinear interpolation at cell-centred sample points rather than by
+//!   nearest-neighbour warping.
+
+pub mod bits;
+pub mod contours;
+pub mod homography;
+pub mod quad;
+pub mod refine;
+pub mod sample;
+pub mod threshold;
+
+use touchdown_core::image::GrayImage;
+
+use crate::dictionary::Dictionary;
+
+pub use quad::QuadRejection;
+pub use refine::RefineParams;
+
+/// Corner refinement after identification.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Default)]
+pub enum CornerRefinement {
+    /// Integer corners of the contour polygon (OpenCV `CORNER_REFINE_NONE`).
+    None,
+    /// Lines fitted to the sub-pixel edge of each side, intersected (our own method; plays the
+    /// role of OpenCV's `CORNER_REFINE_SUBPIX`/`CONTOUR`). The default.
+    #[default]
+    Edges,
+}
+
+/// Detector parameters. Names follow OpenCV's `aruco::DetectorParameters` where the meaning is
+/// the same; defaults are OpenCV's unless stated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DetectorParams {
+    /// Smallest adaptive-threshold window (px, odd, ≥ 3). Default 3.
+    pub adaptive_thresh_win_size_min: usize,
+    /// Largest adaptive-threshold window (px). Default 23.
+    pub adaptive_thresh_win_size_max: usize,
+    /// Window size step (px, ≥ 1). Default 10 (windows 3, 13, 23).
+    pub adaptive_thresh_win_size_step: usize,
+    /// Threshold constant C (grey levels): a pixel is dark when it is at least C below its
+    /// window mean. Default 7.
+    pub adaptive_thresh_constant: f64,
+    /// Minimum contour length as a fraction of max(width, height). Default 0.03.
+    pub min_marker_perimeter_rate: f64,
+    /// Maximum contour length as a fraction of max(width, height). Default 4.0.
+    pub max_marker_perimeter_rate: f64,
+    /// Douglas–Peucker tolerance as a fraction of the contour length. Default 0.03.
+    pub polygonal_approx_accuracy_rate: f64,
+    /// Shortest quadrilateral side as a fraction of the contour length. Default 0.05.
+    pub min_corner_distance_rate: f64,
+    /// Minimum distance of any corner to the image edge (px). Default 3.
+    pub min_distance_to_border: u32,
+    /// Two candidates whose mean corner distance is below this fraction of the smaller
+    /// perimeter are the same marker. Default 0.125 (OpenCV ≥ 4.8.1).
+    pub min_marker_distance_rate: f64,
+    /// Width of the black border in cells. Default 1.
+    pub marker_border_bits: usize,
+    /// Samples per cell side when removing the perspective. Default 4.
+    pub perspective_remove_pixel_per_cell: usize,
+    /// Fraction of each cell side ignored at its edges. Default 0.13.
+    pub perspective_remove_ignored_margin_per_cell: f64,
+    /// Border cells allowed to be white, as a fraction of `marker_size²` (OpenCV's rule).
+    /// Default 0.35.
+    pub max_erroneous_bits_in_border_rate: f64,
+    /// Below this grey-level standard deviation the marker interior is uniform (no Otsu).
+    /// Default 5.
+    pub min_otsu_std_dev: f64,
+    /// Fraction of the dictionary's `max_correction_bits` that may be corrected. Default 0.6.
+    pub error_correction_rate: f64,
+    /// Corner refinement. Default [`CornerRefinement::Edges`] (OpenCV's default is none).
+    pub corner_refinement: CornerRefinement,
+    /// Tunables of the edge refinement.
+    pub refine: RefineParams,
+    /// Keep the candidates that were not identified (see [`ArucoDetector::rejected`]).
+    /// Default false.
+    pub report_rejected: bool,
+    /// Largest image accepted (pixels). Default 100 000 000 (the scratch buffers take about
+    /// 5 bytes per pixel).
+    pub max_image_pixels: u64,
+}
+
+impl Default for DetectorParams {
+    fn default() -> Self {
+        Self {
+            adaptive_thresh_win_size_min: 3,
+            adaptive_thresh_win_size_max: 23,
+            adaptive_thresh_win_size_step: 10,
+            adaptive_thresh_constant: 7.0,
+            min_marker_perimeter_rate: 0.03,
+            max_marker_perimeter_rate: 4.0,
+            polygonal_approx_accuracy_rate: 0.03,
+            min_corner_distance_rate: 0.05,
+            min_distance_to_border: 3,
+            min_marker_distance_rate: 0.125,
+            marker_border_bits: 1,
+            perspective_remove_pixel_per_cell: 4,
+            perspective_remove_ignored_margin_per_cell: 0.13,
+            max_erroneous_bits_in_border_rate: 0.35,
+            min_otsu_std_dev: 5.0,
+            error_correction_rate: 0.6,
+            corner_refinement: CornerRefinement::Edges,
+            refine: RefineParams::default(),
+            report_rejected: false,
+            max_image_pixels: 100_000_000,
+        }
+    }
+}
+
+/// Errors of the detector.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectError {
+    /// A parameter is out of its valid range.
+    #[error("invalid detector parameter {name}: {reason}")]
+    InvalidParam {
+        /// Parameter name (as in [`DetectorParams`]).
+        name: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The image exceeds [`DetectorParams::max_image_pixels`].
+    #[error("image {width}×{height} exceeds the detector's limit of {max_pixels} pixels")]
+    ImageTooLarge {
+        /// Image width (px).
+        width: usize,
+        /// Image height (px).
+        height: usize,
+        /// The limit.
+        max_pixels: u64,
+    },
+}
+
+impl DetectorParams {
+    /// Checks every field; the detector constructor calls it.
+    pub fn validate(&self) -> Result<(), DetectError> {
+        let bad = |name: &'static str, reason: &str| Err(DetectError::InvalidParam { name, reason: reason.into() });
+        let finite_pos = |v: f64| v.is_finite() && v > 0.0;
+        if self.adaptive_thresh_win_size_min < 3 {
+            return bad("adaptive_thresh_win_size_min", "must be at least 3");
+        }
+        if self.adaptive_thresh_win_size_max < self.adaptive_thresh_win_size_min {
+            return bad("adaptive_thresh_win_size_max", "must be at least adaptive_thresh_win_size_min");
+        }
+        if self.adaptive_thresh_win_size_step == 0 {
+            return bad("adaptive_thresh_win_size_step", "must be at least 1");
+        }
+        if !self.adaptive_thresh_constant.is_finite() || self.adaptive_thresh_constant.abs() > 255.0 {
+            return bad("adaptive_thresh_constant", "must be finite, within ±255");
+        }
+        if !finite_pos(self.min_marker_perimeter_rate) || !finite_pos(self.max_marker_perimeter_rate) {
+            return bad("min/max_marker_perimeter_rate", "must be finite and positive");
+        }
+        if self.max_marker_perimeter_rate < self.min_marker_perimeter_rate {
+            return bad("max_marker_perimeter_rate", "must be at least min_marker_perimeter_rate");
+        }
+        if !finite_pos(self.polygonal_approx_accuracy_rate) || self.polygonal_approx_accuracy_rate > 1.0 {
+            return bad("polygonal_approx_accuracy_rate", "must be in (0, 1]");
+        }
+        if !(self.min_corner_distance_rate.is_finite() && self.min_corner_distance_rate >= 0.0) {
+            return bad("min_corner_distance_rate", "must be finite and ≥ 0");
+        }
+        if !(self.min_marker_distance_rate.is_finite() && self.min_marker_distance_rate >= 0.0) {
+            return bad("min_marker_distance_rate", "must be finite and ≥ 0");
+        }
+        if self.marker_border_bits == 0 || self.marker_border_bits > 4 {
+            return bad("marker_border_bits", "must be 1 to 4");
+        }
+        if self.perspective_remove_pixel_per_cell == 0 || self.perspective_remove_pixel_per_cell > 32 {
+            return bad("perspective_remove_pixel_per_cell", "must be 1 to 32");
+        }
+        if !(0.0..0.5).contains(&self.perspective_remove_ignored_margin_per_cell) {
+            return bad("perspective_remove_ignored_margin_per_cell", "must be in [0, 0.5)");
+        }
+        if !(0.0..=1.0).contains(&self.max_erroneous_bits_in_border_rate) {
+            return bad("max_erroneous_bits_in_border_rate", "must be in [0, 1]");
+        }
+        if !(self.min_otsu_std_dev.is_finite() && self.min_otsu_std_dev >= 0.0) {
+            return bad("min_otsu_std_dev", "must be finite and ≥ 0");
+        }
+        if !(0.0..=1.0).contains(&self.error_correction_rate) {
+            return bad("error_correction_rate", "must be in [0, 1]");
+        }
+        let r = &self.refine;
+        if !(finite_pos(r.search_px) && finite_pos(r.max_move_px) && r.min_contrast.is_finite()) || r.passes == 0 {
+            return bad("refine", "search_px and max_move_px must be positive, passes ≥ 1");
+        }
+        Ok(())
+    }
+}
+
+/// One identified marker.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct DetectedMarker {
+    /// Marker id in the dictionary.
+    pub id: u32,
+    /// Corners in pixels, OpenCV order TL, TR, BR, BL of the marker's own frame (clockwise in
+    /// the image for a marker seen from the front), pixel-centre convention.
+    pub corners_px: [[f64; 2]; 4],
+    /// Bits corrected during identification.
+    pub hamming: u32,
+    /// Whether the corners were refined (false when refinement is off or failed for this marker).
+    pub refined: bool,
+}
+
+/// Why a quadrilateral candidate was not identified as a marker.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Rejection {
+    /// The sampling grid left the image or the homography was degenerate.
+    Sampling,
+    /// Too many white cells in the black border.
+    Border {
+        /// White border cells found.
+        errors: u32,
+    },
+    /// The inner code is not within the correction distance of any marker.
+    UnknownCode,
+}
+
+/// A candidate quadrilateral that was not identified.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct RejectedCandidate {
+    /// Its corners (clockwise in the image, integer contour positions).
+    pub corners_px: [[f64; 2]; 4],
+    /// The reason.
+    pub reason: Rejection,
+}
+
+#[derive(Copy, Clone, Debug)]
+struct Candidate {
+    corners: [[f64; 2]; 4],
+    perimeter_px: f64,
+}
+
+/// Mean squared distance between the corners of two quads over the 4 cyclic pairings.
+fn mean_corner_dist_sq(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
+    (0..4)
+        .map(|shift| {
+            (0..4)
+                .map(|i| {
+                    let (p, q) = (a[i], b[(i + shift) % 4]);
+                    (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)
+                })
+                .sum::<f64>()
+                / 4.0
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn perimeter(c: &[[f64; 2]; 4]) -> f64 {
+    (0..4).map(|i| (c[(i + 1) % 4][0] - c[i][0]).hypot(c[(i + 1) % 4][1] - c[i][1])).sum()
+}
+
+/// A reusable ArUco detector for one dictionary; it owns its scratch buffers.
+#[derive(Debug)]
+pub struct ArucoDetector<'d> {
+    dict: &'d Dictionary,
+    params: DetectorParams,
+    integral: threshold::Integral,
+    labels: Vec<u8>,
+    points: Vec<[i32; 2]>,
+    candidates: Vec<Candidate>,
+    failed: Vec<[[f64; 2]; 4]>,
+    samples: Vec<u8>,
+    cells: Vec<u8>,
+    edge_pts: Vec<[f64; 2]>,
+    markers: Vec<DetectedMarker>,
+    rejected: Vec<RejectedCandidate>,
+}
+
+impl<'d> ArucoDetector<'d> {
+    /// A detector for `dict` with `params` (validated).
+    pub fn new(dict: &'d Dictionary, params: DetectorParams) -> Result<Self, DetectError> {
+        params.validate()?;
+        Ok(Self {
+            dict,
+            params,
+            integral: Default::default(),
+            labels: Vec::new(),
+            points: Vec::new(),
+            candidates: Vec::new(),
+            failed: Vec::new(),
+            samples: Vec::new(),
+            cells: Vec::new(),
+            edge_pts: Vec::new(),
+            markers: Vec::new(),
+            rejected: Vec::new(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &DetectorParams {
+        &self.params
+    }
+
+    /// The dictionary.
+    pub fn dictionary(&self) -> &'d Dictionary {
+        self.dict
+    }
+
+    /// Candidates of the last [`detect`](Self::detect) that were not identified (empty unless
+    /// [`DetectorParams::report_rejected`]).
+    pub fn rejected(&self) -> &[RejectedCandidate] {
+        &self.rejected
+    }
+
+    /// Total capacity of the scratch buffers in bytes (to check that steady-state detection
+    /// does not grow them).
+    pub fn scratch_capacity_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.integral.capacity_bytes()
+            + self.labels.capacity()
+            + self.points.capacity() * size_of::<[i32; 2]>()
+            + self.candidates.capacity() * size_of::<Candidate>()
+            + self.failed.capacity() * size_of::<[[f64; 2]; 4]>()
+            + self.samples.capacity()
+            + self.cells.capacity()
+            + self.edge_pts.capacity() * size_of::<[f64; 2]>()
+            + self.markers.capacity() * size_of::<DetectedMarker>()
+            + self.rejected.capacity() * size_of::<RejectedCandidate>()
+    }
+
+    /// Detects the markers of the dictionary in `img`. The result borrows the detector's
+    /// buffer; it is sorted by id, then by position (TL corner y, x) for equal ids.
+    pub fn detect(&mut self, img: &GrayImage) -> Result<&[DetectedMarker], DetectError> {
+        let (w, h) = (img.width(), img.height());
+        if (w as u64).saturating_mul(h as u64) > self.params.max_image_pixels {
+            return Err(DetectError::ImageTooLarge { width: w, height: h, max_pixels: self.params.max_image_pixels });
+        }
+        self.markers.clear();
+        self.rejected.clear();
+        self.candidates.clear();
+        self.failed.clear();
+        let p = &self.params;
+        let border = p.min_distance_to_border as usize;
+        if w <= 2 * border + 2 || h <= 2 * border + 2 {
+            return Ok(&self.markers);
+        }
+        let max_dim = w.max(h) as f64;
+        let rules = quad::QuadRules {
+            min_points: (p.min_marker_perimeter_rate * max_dim).max(4.0) as usize,
+            max_points: (p.max_marker_perimeter_rate * max_dim) as usize,
+            approx_rate: p.polygonal_approx_accuracy_rate,
+            min_corner_distance_rate: p.min_corner_distance_rate,
+            min_distance_to_border: p.min_distance_to_border.min(i32::MAX as u32) as i32,
+            width: w,
+            height: h,
+        };
+        self.integral.compute(img);
+        let c = p.adaptive_thresh_constant.round() as i32;
+        let mut win = p.adaptive_thresh_win_size_min | 1;
+        while win <= p.adaptive_thresh_win_size_max {
+            threshold::threshold_padded(img, &self.integral, win, c, &mut self.labels);
+            let candidates = &mut self.candidates;
+            contours::trace_borders(
+                &mut self.labels,
+                w + 2,
+                h + 2,
+                rules.max_points + 1,
+                &mut self.points,
+                |pts, truncated| {
+                    if truncated || pts.len() < rules.min_points {
+                        return;
+                    }
+                    if let Ok(q) = quad::quad_from_border(pts, &rules) {
+                        let corners = q.map(|c| [c[0] as f64, c[1] as f64]);
+                        candidates.push(Candidate { corners, perimeter_px: perimeter(&corners) });
+                    }
+                },
+            );
+            win += p.adaptive_thresh_win_size_step;
+        }
+        // largest first; ties broken by position so the order never depends on the sort
+        self.candidates.sort_by(|a, b| {
+            b.perimeter_px
+                .total_cmp(&a.perimeter_px)
+                .then(a.corners[0][1].total_cmp(&b.corners[0][1]))
+                .then(a.corners[0][0].total_cmp(&b.corners[0][0]))
+        });
+        let n_bits = self.dict.marker_size();
+        let bp = bits::BitParams {
+            marker_size: n_bits,
+            border_bits: p.marker_border_bits,
+            pixels_per_cell: p.perspective_remove_pixel_per_cell,
+            ignored_margin_per_cell: p.perspective_remove_ignored_margin_per_cell,
+            min_otsu_std_dev: p.min_otsu_std_dev,
+        };
+        let grid = n_bits + 2 * p.marker_border_bits;
+        let max_border_errors = ((n_bits * n_bits) as f64 * p.max_erroneous_bits_in_border_rate) as usize;
+        let max_hamming = (self.dict.max_correction_bits() as f64 * p.error_correction_rate).floor() as u32;
+        for cand in &self.candidates {
+            let too_close = self.markers.iter().any(|m| {
+                let lim = p.min_marker_distance_rate * perimeter(&m.corners_px).min(cand.perimeter_px);
+                mean_corner_dist_sq(&m.corners_px, &cand.corners) < lim * lim
+            });
+            if too_close {
+                continue;
+            }
+            // the same quad from another threshold window: decoding it again gives the same answer
+            if self.failed.iter().any(|f| mean_corner_dist_sq(f, &cand.corners) < 0.5) {
+                continue;
+            }
+            let reason = if !bits::extract_cells(img, &cand.corners, &bp, &mut self.samples, &mut self.cells) {
+                Some(Rejection::Sampling)
+            } else {
+                let errors = bits::border_errors(&self.cells, grid, p.marker_border_bits);
+                if errors > max_border_errors {
+                    Some(Rejection::Border { errors: errors as u32 })
+                } else {
+                    let code = bits::inner_code(&self.cells, n_bits, p.marker_border_bits);
+                    match self.dict.identify(code, max_hamming) {
+                        Some(m) => {
+                            let r = m.rotation as usize % 4;
+                            let corners_px = std::array::from_fn(|i| cand.corners[(i + 4 - r) % 4]);
+                            self.markers.push(DetectedMarker {
+                                id: m.id,
+                                corners_px,
+                                hamming: m.hamming,
+                                refined: false,
+                            });
+                            None
+                        }
+                        None => Some(Rejection::UnknownCode),
+                    }
+                }
+            };
+            if let Some(reason) = reason {
+                self.failed.push(cand.corners);
+                if p.report_rejected {
+                    self.rejected.push(RejectedCandidate { corners_px: cand.corners, reason });
+                }
+            }
+        }
+        if p.corner_refinement == CornerRefinement::Edges {
+            for m in &mut self.markers {
+                let cell_px = perimeter(&m.corners_px) / 4.0 / grid as f64;
+                if let Some(c) = refine::refine_corners(img, &m.corners_px, cell_px, &p.refine, &mut self.edge_pts) {
+                    m.corners_px = c;
+                    m.refined = true;
+                }
+            }
+        }
+        self.markers.sort_by(|a, b| {
+            a.id.cmp(&b.id)
+                .then(a.corners_px[0][1].total_cmp(&b.corners_px[0][1]))
+                .then(a.corners_px[0][0].total_cmp(&b.corners_px[0][0]))
+        });
+        Ok(&self.markers)
+    }
+}
