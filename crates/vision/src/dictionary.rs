@@ -57,7 +57,7 @@ pub enum DictionaryError {
 
 /// A dictionary: a list of marker codes of `marker_size × marker_size` bits, with all four
 /// rotations precomputed for identification.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug)]
 pub struct Dictionary {
     name: &'static str,
     marker_size: usize,
@@ -66,6 +66,77 @@ pub struct Dictionary {
     rotations: Vec<u64>,
     /// Every `(code, 4·id + r)` sorted by code, for the exact-match fast path of `identify`.
     exact: Vec<(u64, u32)>,
+    /// `chunk_index[k − 1]`: the multi-index for `identify(_, k)`, built on first use
+    /// (`None` when the chunks would be too short to help, then `identify` scans).
+    chunk_index: [OnceLock<Option<ChunkIndex>>; MAX_INDEXED_HAMMING as usize],
+}
+
+impl PartialEq for Dictionary {
+    fn eq(&self, other: &Self) -> bool {
+        (self.name, self.marker_size, self.max_correction_bits, &self.rotations)
+            == (other.name, other.marker_size, other.max_correction_bits, &other.rotations)
+    }
+}
+impl Eq for Dictionary {}
+
+/// Largest `max_hamming` served by a multi-index; beyond it `identify` scans every code.
+const MAX_INDEXED_HAMMING: u32 = 12;
+/// Longest chunk (bits): a chunk's bucket table has 2^bits + 1 entries.
+const MAX_CHUNK_BITS: u32 = 16;
+/// Shortest useful chunk (bits): with fewer, buckets hold a large share of the codes.
+const MIN_CHUNK_BITS: u32 = 4;
+
+/// Multi-index hashing (Norouzi et al., CVPR 2012) for Hamming search within `k` bits: the n²
+/// bits are cut into `c ≥ k + 1` contiguous chunks, so a code within distance `k` of a stored
+/// one equals it exactly on at least one chunk (pigeonhole). Per chunk, the stored slots are
+/// bucketed by their chunk value (CSR layout).
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct ChunkIndex {
+    /// Per chunk: (shift from the least significant bit, width in bits).
+    ranges: Vec<(u32, u32)>,
+    /// Per chunk: `offsets[v]..offsets[v + 1]` indexes `slots` for chunk value `v`.
+    offsets: Vec<Vec<u32>>,
+    /// Per chunk: slots (4·id + rotation) grouped by chunk value.
+    slots: Vec<Vec<u32>>,
+}
+
+impl ChunkIndex {
+    fn build(rotations: &[u64], nbits: u32, k: u32) -> Option<ChunkIndex> {
+        let chunks = (k + 1).max(nbits.div_ceil(MAX_CHUNK_BITS));
+        if nbits / chunks < MIN_CHUNK_BITS {
+            return None;
+        }
+        let (base, extra) = (nbits / chunks, nbits % chunks);
+        let mut ranges = Vec::with_capacity(chunks as usize);
+        let mut shift = 0;
+        for j in 0..chunks {
+            let width = base + u32::from(j < extra);
+            ranges.push((shift, width));
+            shift += width;
+        }
+        let mut offsets = Vec::with_capacity(ranges.len());
+        let mut slots = Vec::with_capacity(ranges.len());
+        for &(shift, width) in &ranges {
+            let mask = (1u64 << width) - 1;
+            let mut counts = vec![0u32; (1usize << width) + 1];
+            for &c in rotations {
+                counts[((c >> shift) & mask) as usize + 1] += 1;
+            }
+            for v in 1..counts.len() {
+                counts[v] += counts[v - 1];
+            }
+            let mut fill = counts.clone();
+            let mut bucketed = vec![0u32; rotations.len()];
+            for (slot, &c) in rotations.iter().enumerate() {
+                let v = ((c >> shift) & mask) as usize;
+                bucketed[fill[v] as usize] = slot as u32;
+                fill[v] += 1;
+            }
+            offsets.push(counts);
+            slots.push(bucketed);
+        }
+        Some(ChunkIndex { ranges, offsets, slots })
+    }
 }
 
 /// The result of [`Dictionary::identify`].
@@ -250,7 +321,8 @@ impl Dictionary {
         // Ties (codes equal to another code or rotation) keep the lowest id and rotation first,
         // as OpenCV's linear search would report.
         exact.sort_unstable();
-        Ok(Dictionary { name, marker_size, max_correction_bits, rotations, exact })
+        let chunk_index = [const { OnceLock::new() }; MAX_INDEXED_HAMMING as usize];
+        Ok(Dictionary { name, marker_size, max_correction_bits, rotations, exact, chunk_index })
     }
 
     /// OpenCV's spelling of the name, e.g. `"DICT_5X5_1000"`.
@@ -311,9 +383,12 @@ impl Dictionary {
     /// `max_hamming = 0` both rules give the lowest id and rotation with that exact code (what
     /// OpenCV's detector uses there, `floor(1 × 0.6) = 0`), beyond that this returns the closest.
     ///
-    /// Cost: an exact match is found by binary search, O(log 4N); otherwise (when
-    /// `max_hamming > 0`) one XOR + popcount per stored rotation, O(4N) (4000 popcounts for a
-    /// 1000-marker dictionary).
+    /// Cost: an exact match is found by binary search, O(log 4N). Otherwise, for
+    /// `max_hamming ≤ 12`, a multi-index built on first use for that distance (pigeonhole over
+    /// ≥ `max_hamming + 1` chunks of 4–16 bits) narrows the candidates to the codes that equal the
+    /// observed one on some chunk — a handful for 5×5 dictionaries at 1 bit, instead of all 4N;
+    /// each candidate costs one XOR + popcount. Larger distances (or chunks too short to help)
+    /// scan all 4N stored rotations.
     pub fn identify(&self, code: u64, max_hamming: u32) -> Option<Match> {
         let to_match = |slot: usize, hamming: u32| Match { id: (slot / 4) as u32, rotation: (slot % 4) as u8, hamming };
         let first = self.exact.partition_point(|&(c, _)| c < code);
@@ -325,17 +400,51 @@ impl Dictionary {
         if max_hamming == 0 {
             return None;
         }
+        let nbits = (self.marker_size * self.marker_size) as u32;
+        let index = (max_hamming <= MAX_INDEXED_HAMMING)
+            .then(|| {
+                self.chunk_index[max_hamming as usize - 1]
+                    .get_or_init(|| ChunkIndex::build(&self.rotations, nbits, max_hamming))
+            })
+            .and_then(|i| i.as_ref());
+        // best = (distance, slot): the lexicographic minimum is the closest code, lowest id and
+        // rotation among equals, whatever order the candidates come in.
         let mut best: Option<(u32, usize)> = None;
-        for (slot, &c) in self.rotations.iter().enumerate() {
+        let mut consider = |slot: usize, c: u64| {
             let d = (c ^ code).count_ones();
-            if d <= max_hamming && best.is_none_or(|(bd, _)| d < bd) {
+            if d <= max_hamming && best.is_none_or(|b| (d, slot) < b) {
                 best = Some((d, slot));
-                if d == 1 {
-                    break; // 0 was ruled out above; nothing can beat 1
+            }
+        };
+        match index {
+            Some(index) => {
+                for (j, &(shift, width)) in index.ranges.iter().enumerate() {
+                    let v = ((code >> shift) & ((1u64 << width) - 1)) as usize;
+                    let (lo, hi) = (index.offsets[j][v] as usize, index.offsets[j][v + 1] as usize);
+                    for &slot in &index.slots[j][lo..hi] {
+                        consider(slot as usize, self.rotations[slot as usize]);
+                    }
+                }
+            }
+            None => {
+                for (slot, &c) in self.rotations.iter().enumerate() {
+                    consider(slot, c);
                 }
             }
         }
         best.map(|(d, slot)| to_match(slot, d))
+    }
+
+    /// [`Dictionary::identify`] by scanning every stored rotation (no index): the reference the
+    /// index is tested against, O(4N).
+    pub fn identify_linear(&self, code: u64, max_hamming: u32) -> Option<Match> {
+        self.rotations
+            .iter()
+            .enumerate()
+            .map(|(slot, &c)| ((c ^ code).count_ones(), slot))
+            .filter(|&(d, _)| d <= max_hamming)
+            .min()
+            .map(|(d, slot)| Match { id: (slot / 4) as u32, rotation: (slot % 4) as u8, hamming: d })
     }
 }
 
@@ -373,6 +482,40 @@ mod tests {
         assert_eq!(x, c);
         assert_eq!(rotate(rotate(c, 5, 1), 5, 1), rotate(c, 5, 2));
         assert_eq!(rotate(rotate(c, 5, 2), 5, 1), rotate(c, 5, 3));
+    }
+
+    #[test]
+    fn the_multi_index_equals_the_linear_scan() {
+        let mut state = 0x1234_5678_9abc_def1u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for name in [
+            "DICT_4X4_1000",
+            "DICT_5X5_1000",
+            "DICT_6X6_250",
+            "DICT_7X7_50",
+            "DICT_ARUCO_ORIGINAL",
+            "DICT_APRILTAG_36h11",
+        ] {
+            let d = Dictionary::predefined(name).unwrap_or_else(|e| panic!("{e}"));
+            let nbits = (d.marker_size() * d.marker_size()) as u64;
+            for k in 0..=14u32 {
+                for t in 0..300u32 {
+                    // half near a marker (a few flipped bits), half random words
+                    let code = if t % 2 == 0 {
+                        let base = d.rotated_code(next() as u32 % d.len() as u32, (t % 4) as u8).unwrap_or(0);
+                        (0..(next() % (k as u64 + 2))).fold(base, |c, _| c ^ (1 << (next() % nbits)))
+                    } else {
+                        next() & ((1u64 << nbits) - 1)
+                    };
+                    assert_eq!(d.identify(code, k), d.identify_linear(code, k), "{name} k {k} code {code:#x}");
+                }
+            }
+        }
     }
 
     #[test]
