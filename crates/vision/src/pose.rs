@@ -108,6 +108,18 @@ pub struct SquarePose {
     pub ambiguity_ratio: f64,
 }
 
+impl SquarePose {
+    /// The solution whose marker normal (its z axis, in the camera frame) is closer to
+    /// `expected_normal_camera` (any length): disambiguates the two IPPE poses with a prior, e.g.
+    /// the ground normal from the vehicle attitude for a helipad lying flat. Returns `best` when
+    /// both are equally close or the prior is not finite.
+    pub fn closest_to_normal(&self, expected_normal_camera: &Vector3<f64>) -> &PlanarPose {
+        let score = |p: &PlanarPose| matrix_from_rvec(&p.rvec).column(2).dot(expected_normal_camera);
+        let (b, a) = (score(&self.best), score(&self.alternative));
+        if a > b { &self.alternative } else { &self.best }
+    }
+}
+
 /// The object points of a square of side `side_m` in OpenCV's order TL, TR, BR, BL (m).
 pub fn square_object_points(side_m: f64) -> [Vector3<f64>; 4] {
     let h = side_m / 2.0;
@@ -549,6 +561,19 @@ mod tests {
         let zero = refine(&start, &corners, 0.5, &cam, 0).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!((zero.rvec, zero.tvec), (start.rvec, start.tvec));
         assert!(zero.reprojection_error_px > refined.reprojection_error_px);
+    }
+
+    #[test]
+    fn a_normal_prior_picks_the_matching_solution() {
+        let cam = camera();
+        let rvec = Vector3::new(2.9, 0.5, 0.1);
+        let tvec = Vector3::new(0.2, 0.1, 8.0);
+        let sol = solve_square(&project(&rvec, &tvec, 0.5, &cam), 0.5, &cam).unwrap_or_else(|e| panic!("{e}"));
+        for p in [sol.best, sol.alternative] {
+            let n = matrix_from_rvec(&p.rvec).column(2).into_owned();
+            assert_eq!(sol.closest_to_normal(&n), &p);
+        }
+        assert_eq!(sol.closest_to_normal(&Vector3::new(f64::NAN, 0.0, 0.0)), &sol.best);
     }
 
     #[test]
