@@ -59,7 +59,7 @@ pub enum CornerRefinement {
 pub struct DetectorParams {
     /// Smallest adaptive-threshold window (px, odd, ≥ 3). Default 3.
     pub adaptive_thresh_win_size_min: usize,
-    /// Largest adaptive-threshold window (px). Default 23.
+    /// Largest adaptive-threshold window (px, ≤ 255). Default 23.
     pub adaptive_thresh_win_size_max: usize,
     /// Window size step (px, ≥ 1). Default 10 (windows 3, 13, 23).
     pub adaptive_thresh_win_size_step: usize,
@@ -162,6 +162,9 @@ impl DetectorParams {
         let finite_pos = |v: f64| v.is_finite() && v > 0.0;
         if self.adaptive_thresh_win_size_min < 3 {
             return bad("adaptive_thresh_win_size_min", "must be at least 3");
+        }
+        if self.adaptive_thresh_win_size_max > 255 {
+            return bad("adaptive_thresh_win_size_max", "must be at most 255 (box sums are kept in 32 bits)");
         }
         if self.adaptive_thresh_win_size_max < self.adaptive_thresh_win_size_min {
             return bad("adaptive_thresh_win_size_max", "must be at least adaptive_thresh_win_size_min");
@@ -344,6 +347,32 @@ impl<'d> ArucoDetector<'d> {
             + self.rejected.capacity() * size_of::<RejectedCandidate>()
     }
 
+    /// Decodes one candidate; on success pushes the marker (corners rotated to the marker's
+    /// TL, TR, BR, BL) and returns `None`, else the reason.
+    fn decode(
+        &mut self,
+        img: &GrayImage,
+        corners: &[[f64; 2]; 4],
+        bp: &bits::BitParams,
+        grid: usize,
+        max_border_errors: usize,
+        max_hamming: u32,
+    ) -> Option<Rejection> {
+        if !bits::extract_cells(img, corners, bp, &mut self.samples, &mut self.cells) {
+            return Some(Rejection::Sampling);
+        }
+        let errors = bits::border_errors(&self.cells, grid, bp.border_bits);
+        if errors > max_border_errors {
+            return Some(Rejection::Border { errors: errors as u32 });
+        }
+        let code = bits::inner_code(&self.cells, bp.marker_size, bp.border_bits);
+        let Some(m) = self.dict.identify(code, max_hamming) else { return Some(Rejection::UnknownCode) };
+        let r = m.rotation as usize % 4;
+        let corners_px = std::array::from_fn(|i| corners[(i + 4 - r) % 4]);
+        self.markers.push(DetectedMarker { id: m.id, corners_px, hamming: m.hamming, refined: false });
+        None
+    }
+
     /// Detects the markers of the dictionary in `img`. The result borrows the detector's
     /// buffer; it is sorted by id, then by position (TL corner y, x) for equal ids.
     pub fn detect(&mut self, img: &GrayImage) -> Result<&[DetectedMarker], DetectError> {
@@ -412,9 +441,14 @@ impl<'d> ArucoDetector<'d> {
         let grid = n_bits + 2 * p.marker_border_bits;
         let max_border_errors = ((n_bits * n_bits) as f64 * p.max_erroneous_bits_in_border_rate) as usize;
         let max_hamming = (self.dict.max_correction_bits() as f64 * p.error_correction_rate).floor() as u32;
-        for cand in &self.candidates {
+        let refine_on = p.corner_refinement == CornerRefinement::Edges;
+        let refine_params = p.refine;
+        let report_rejected = p.report_rejected;
+        let min_marker_distance_rate = p.min_marker_distance_rate;
+        for ci in 0..self.candidates.len() {
+            let cand = self.candidates[ci];
             let too_close = self.markers.iter().any(|m| {
-                let lim = p.min_marker_distance_rate * perimeter(&m.corners_px).min(cand.perimeter_px);
+                let lim = min_marker_distance_rate * perimeter(&m.corners_px).min(cand.perimeter_px);
                 mean_corner_dist_sq(&m.corners_px, &cand.corners) < lim * lim
             });
             if too_close {
@@ -424,41 +458,28 @@ impl<'d> ArucoDetector<'d> {
             if self.failed.iter().any(|f| mean_corner_dist_sq(f, &cand.corners) < 0.5) {
                 continue;
             }
-            let reason = if !bits::extract_cells(img, &cand.corners, &bp, &mut self.samples, &mut self.cells) {
-                Some(Rejection::Sampling)
-            } else {
-                let errors = bits::border_errors(&self.cells, grid, p.marker_border_bits);
-                if errors > max_border_errors {
-                    Some(Rejection::Border { errors: errors as u32 })
-                } else {
-                    let code = bits::inner_code(&self.cells, n_bits, p.marker_border_bits);
-                    match self.dict.identify(code, max_hamming) {
-                        Some(m) => {
-                            let r = m.rotation as usize % 4;
-                            let corners_px = std::array::from_fn(|i| cand.corners[(i + 4 - r) % 4]);
-                            self.markers.push(DetectedMarker {
-                                id: m.id,
-                                corners_px,
-                                hamming: m.hamming,
-                                refined: false,
-                            });
-                            None
-                        }
-                        None => Some(Rejection::UnknownCode),
-                    }
+            let mut reason = self.decode(img, &cand.corners, &bp, grid, max_border_errors, max_hamming);
+            // a quad whose border is right but whose code is unknown: the integer contour corners
+            // may be too far off for the bits of a small or skewed marker; retry on refined corners
+            if reason == Some(Rejection::UnknownCode) && refine_on {
+                let cell_px = cand.perimeter_px / 4.0 / grid as f64;
+                if let Some(c) = refine::refine_corners(img, &cand.corners, cell_px, &refine_params, &mut self.edge_pts)
+                {
+                    reason = self.decode(img, &c, &bp, grid, max_border_errors, max_hamming);
                 }
-            };
+            }
             if let Some(reason) = reason {
                 self.failed.push(cand.corners);
-                if p.report_rejected {
+                if report_rejected {
                     self.rejected.push(RejectedCandidate { corners_px: cand.corners, reason });
                 }
             }
         }
-        if p.corner_refinement == CornerRefinement::Edges {
+        if refine_on {
             for m in &mut self.markers {
                 let cell_px = perimeter(&m.corners_px) / 4.0 / grid as f64;
-                if let Some(c) = refine::refine_corners(img, &m.corners_px, cell_px, &p.refine, &mut self.edge_pts) {
+                if let Some(c) = refine::refine_corners(img, &m.corners_px, cell_px, &refine_params, &mut self.edge_pts)
+                {
                     m.corners_px = c;
                     m.refined = true;
                 }

@@ -132,7 +132,7 @@ pub fn refine_corners(
     let mut cur = *corners;
     // plateau distance: far enough to clear a box-filtered edge pixel (1.5 px), short of the
     // next cell (whose colour is unknown); blurred edges of small markers get what is possible
-    let a = (0.8 * cell_px).clamp(1.0, 2.5);
+    let a = (0.5 * cell_px).clamp(1.0, 2.5);
     let mut range = p.search_px.max(a);
     for _ in 0..p.passes.max(1) {
         let mut lines = [Line { n: [0.0, 0.0], d: 0.0 }; 4];

@@ -36,9 +36,9 @@ impl Integral {
             let cur = &mut cur[..stride];
             let mut row_sum = 0u32;
             cur[0] = 0;
-            for x in 0..w {
-                row_sum = row_sum.wrapping_add(src[x] as u32);
-                cur[x + 1] = prev[x + 1].wrapping_add(row_sum);
+            for ((c, &p), &v) in cur[1..].iter_mut().zip(&prev[1..]).zip(src) {
+                row_sum = row_sum.wrapping_add(v as u32);
+                *c = p.wrapping_add(row_sum);
             }
         }
     }
@@ -115,11 +115,14 @@ pub fn threshold_padded(img: &GrayImage, integral: &Integral, window: usize, c: 
             let (top_lo, top_hi) = (&top[left_end - r..right_start - r], &top[left_end + r + 1..right_start + r + 1]);
             let src_i = &src[left_end..right_start];
             let dst_i = &mut dst[left_end..right_start];
-            for i in 0..src_i.len() {
-                let s = bot_hi[i].wrapping_sub(top_hi[i]).wrapping_sub(bot_lo[i]).wrapping_add(top_lo[i]) as i32;
-                let lhs = 2 * s + area;
-                let rhs = 2 * (src_i[i] as i32 + c) * area;
-                dst_i[i] = (lhs >= rhs) as u8;
+            let lhs_off = area - 2 * c * area;
+            let area2 = 2 * area;
+            for (((((d, &v), &bh), &th), &bl), &tl) in
+                dst_i.iter_mut().zip(src_i).zip(bot_hi).zip(top_hi).zip(bot_lo).zip(top_lo)
+            {
+                let s = bh.wrapping_sub(th).wrapping_sub(bl).wrapping_add(tl) as i32;
+                // 2·s + area >= 2·(v + c)·area  ⇔  2·s + area − 2·c·area >= 2·area·v
+                *d = (2 * s + lhs_off >= area2 * v as i32) as u8;
             }
         }
         let mut px = |x: usize, x0: usize, x1: usize| {

@@ -1,0 +1,177 @@
+//! Detector on synthetic images: markers rendered with marker.rs (identical to OpenCV's
+//! generateImageMarker), warped by known homographies with supersampling, so the true corners
+//! are exact. Tolerances are stated with their reason at each assertion.
+
+mod detect_support;
+
+use detect_support::*;
+use touchdown_core::image::GrayImage;
+use touchdown_vision::detect::{ArucoDetector, CornerRefinement, DetectError, DetectorParams, Rejection};
+use touchdown_vision::dictionary::Dictionary;
+
+fn dict() -> &'static Dictionary {
+    Dictionary::predefined("5x5_1000").expect("dictionary")
+}
+
+fn detect_one(img: &GrayImage, d: &Dictionary) -> Vec<touchdown_vision::detect::DetectedMarker> {
+    let mut det = ArucoDetector::new(d, DetectorParams::default()).expect("detector");
+    det.detect(img).expect("detect").to_vec()
+}
+
+#[test]
+fn exact_corners_across_sizes_and_all_four_orientations() {
+    let d = dict();
+    // (side px, max corner error px). Unblurred, noise-free renders: ≥ 40 px sides measured
+    // ≤ 0.02 px, so 0.05 (the target) leaves margin; below, cells are < 4 px and the
+    // plateau levels read ±1 px from the edge include the neighbouring cell: 0.3 px.
+    for (side, tol) in [(16.0, 0.3), (24.0, 0.3), (40.0, 0.05), (90.0, 0.05), (200.0, 0.05)] {
+        for quarter in 0..4 {
+            let angle = 0.21 + quarter as f64 * std::f64::consts::FRAC_PI_2;
+            let truth = square_corners(200.3, 160.6, side, angle, 0.0, 500.0);
+            let img = render(d, 68, truth, (400, 320), 1.0, Background::Texture(3), 4);
+            let found = detect_one(&img, d);
+            assert_eq!(found.len(), 1, "side {side} quarter {quarter}: {found:?}");
+            assert_eq!(found[0].id, 68);
+            assert!(found[0].refined, "side {side}");
+            let e = max_corner_error(&found[0].corners_px, &truth);
+            assert!(e < tol, "side {side} quarter {quarter}: corner error {e:.4} px ≥ {tol}");
+        }
+    }
+}
+
+#[test]
+fn steep_tilt_sixty_degrees() {
+    let d = dict();
+    let truth = square_corners(160.0, 120.0, 110.0, 0.4, 60f64.to_radians(), 400.0);
+    let img = render(d, 7, truth, (320, 240), 1.0, Background::Flat(120), 4);
+    let found = detect_one(&img, d);
+    assert_eq!(found.iter().map(|m| m.id).collect::<Vec<_>>(), vec![7]);
+    // foreshortened to cells of ≈7×4 px; straight edges still fit exactly: 0.05 px
+    let e = max_corner_error(&found[0].corners_px, &truth);
+    assert!(e < 0.05, "corner error {e:.4}");
+}
+
+#[test]
+fn blur_noise_and_gradient() {
+    let d = dict();
+    let truth = square_corners(160.0, 120.0, 70.0, -0.5, 0.5, 500.0);
+    let mut img = render(d, 123, truth, (320, 240), 1.0, Background::Texture(8), 3);
+    // illumination gradient: ×0.55 on the left to ×1.0 on the right
+    for y in 0..240 {
+        for x in 0..320 {
+            let v = img.get(x, y).unwrap_or(0) as f64 * (0.55 + 0.45 * x as f64 / 319.0);
+            img.set(x, y, v.round() as u8);
+        }
+    }
+    let mut img = blur(&img, 1.5);
+    add_noise(&mut img, 8.0, 4);
+    let found = detect_one(&img, d);
+    assert_eq!(found.iter().map(|m| m.id).collect::<Vec<_>>(), vec![123]);
+    // σ = 1.5 px blur and σ = 8 noise: ±0.25 px per corner (OpenCV SUBPIX is ≈0.5 px here)
+    let e = max_corner_error(&found[0].corners_px, &truth);
+    assert!(e < 0.25, "corner error {e:.4}");
+}
+
+#[test]
+fn smallest_marker_twelve_pixels() {
+    let d = dict();
+    let truth = square_corners(60.0, 50.0, 12.5, 0.1, 0.0, 500.0);
+    let img = render(d, 68, truth, (120, 100), 1.0, Background::Flat(150), 4);
+    let found = detect_one(&img, d);
+    assert_eq!(found.iter().map(|m| m.id).collect::<Vec<_>>(), vec![68]);
+    // 1.8-px cells: 0.4 px
+    assert!(max_corner_error(&found[0].corners_px, &truth) < 0.4);
+}
+
+#[test]
+fn other_dictionaries_do_not_cross_detect() {
+    let d4 = Dictionary::predefined("4x4_50").expect("dict");
+    let truth = square_corners(80.0, 60.0, 60.0, 0.3, 0.2, 500.0);
+    let img = render(d4, 3, truth, (160, 120), 1.0, Background::Flat(140), 3);
+    assert_eq!(detect_one(&img, d4).iter().map(|m| m.id).collect::<Vec<_>>(), vec![3]);
+    assert!(detect_one(&img, dict()).is_empty(), "a 4x4 marker is not a 5x5 one");
+}
+
+#[test]
+fn marker_free_clutter_gives_nothing_and_rejections_are_reported() {
+    let d = dict();
+    let mut det =
+        ArucoDetector::new(d, DetectorParams { report_rejected: true, ..Default::default() }).expect("detector");
+    for seed in 0..4 {
+        let mut img = render(
+            d,
+            0,
+            square_corners(-500.0, -500.0, 10.0, 0.0, 0.0, 500.0),
+            (320, 240),
+            0.0,
+            Background::Texture(100 + seed),
+            1,
+        );
+        // a marker-like black square with a white frame and random cells: not a code
+        let mut r = touchdown_core::rng::Rng::new(seed);
+        for y in 0..40 {
+            for x in 0..40 {
+                let (cx, cy) = (x / 8, y / 8);
+                let black = cx == 0 || cy == 0 || cx == 4 || cy == 4 || (r.below(2) == 0);
+                img.set(100 + x, 100 + y, if black { 20 } else { 235 });
+            }
+        }
+        for k in 0..48 {
+            img.set(92 + k, 92, 250);
+            img.set(92 + k, 147, 250);
+            img.set(92, 92 + k, 250);
+            img.set(147, 92 + k, 250);
+        }
+        add_noise(&mut img, 5.0, seed);
+        let found = det.detect(&img).expect("detect");
+        assert!(found.is_empty(), "seed {seed}: false positive {found:?}");
+    }
+    assert!(det.rejected().iter().any(|r| matches!(r.reason, Rejection::UnknownCode | Rejection::Border { .. })));
+}
+
+#[test]
+fn deterministic_and_refinement_can_be_turned_off() {
+    let d = dict();
+    let truth = square_corners(160.0, 120.0, 80.0, 1.0, 0.3, 500.0);
+    let img = render(d, 500, truth, (320, 240), 1.0, Background::Texture(2), 2);
+    let a = detect_one(&img, d);
+    let b = detect_one(&img, d);
+    assert_eq!(a, b);
+    let mut det = ArucoDetector::new(d, DetectorParams::default()).expect("detector");
+    let c1 = det.detect(&img).expect("detect").to_vec();
+    let c2 = det.detect(&img).expect("detect").to_vec();
+    assert_eq!(c1, a);
+    assert_eq!(c2, a, "a reused detector gives bit-identical output");
+    let mut plain =
+        ArucoDetector::new(d, DetectorParams { corner_refinement: CornerRefinement::None, ..Default::default() })
+            .expect("detector");
+    let p = plain.detect(&img).expect("detect").to_vec();
+    assert_eq!(p.len(), 1);
+    assert!(!p[0].refined);
+    assert!(p[0].corners_px.iter().flatten().all(|v| v.fract() == 0.0), "integer contour corners");
+    // unrefined corners sit on the border pixels, ≈0.5–1 px inside: refinement must do better
+    assert!(max_corner_error(&a[0].corners_px, &truth) < max_corner_error(&p[0].corners_px, &truth));
+}
+
+#[test]
+fn degenerate_images_and_parameters() {
+    let d = dict();
+    let mut det = ArucoDetector::new(d, DetectorParams::default()).expect("detector");
+    for (w, h) in [(0, 0), (1, 1), (0, 10), (7, 7), (1, 1000)] {
+        assert!(det.detect(&GrayImage::new(w, h, 0)).expect("tiny image is fine").is_empty(), "{w}×{h}");
+    }
+    assert!(det.detect(&GrayImage::new(64, 64, 255)).expect("uniform").is_empty());
+    let mut small = ArucoDetector::new(d, DetectorParams { max_image_pixels: 100, ..Default::default() }).expect("d");
+    assert!(matches!(small.detect(&GrayImage::new(11, 10, 0)), Err(DetectError::ImageTooLarge { .. })));
+    for bad in [
+        DetectorParams { adaptive_thresh_win_size_min: 1, ..Default::default() },
+        DetectorParams { adaptive_thresh_win_size_max: 1001, ..Default::default() },
+        DetectorParams { adaptive_thresh_win_size_step: 0, ..Default::default() },
+        DetectorParams { adaptive_thresh_constant: f64::NAN, ..Default::default() },
+        DetectorParams { min_marker_perimeter_rate: -1.0, ..Default::default() },
+        DetectorParams { error_correction_rate: 1.5, ..Default::default() },
+        DetectorParams { perspective_remove_pixel_per_cell: 0, ..Default::default() },
+    ] {
+        assert!(matches!(ArucoDetector::new(d, bad), Err(DetectError::InvalidParam { .. })));
+    }
+}
