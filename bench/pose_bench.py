@@ -111,8 +111,10 @@ def write_section(text):
 
 def main():
     target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
+    load_before = os.getloadavg()[0]
     cv = opencv_figures()
     td = touchdown_figures(target)
+    load_after = os.getloadavg()[0]
     n = cv["cases"]
     ours_solve = td["solve_square"] / n / 1000.0
     ours_refine = td["refine_20"] / n / 1000.0
@@ -124,7 +126,8 @@ def main():
 
 Measured by `bench/pose_bench.py` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {cpu}, {os.cpu_count()} cores,
 OpenCV {cv2.__version__} with `cv2.setNumThreads(1)`, touchdown criterion bench `crates/vision/benches/pose.rs`,
-release profile; medians). Inputs: the {n} committed parity cases (four cameras, with and without distortion).
+release profile; medians; 1-minute load average {load_before:.1f} before and {load_after:.1f} after — the machine
+is shared, so absolute times are inflated by other work and only the same-run ratios are meaningful). Inputs: the {n} committed parity cases (four cameras, with and without distortion).
 OpenCV figures are Python calls and include the binding overhead (a trivial `cv2.norm` on the same array:
 {cv['binding_overhead']:.2f} µs per call); touchdown figures are direct Rust calls.
 
@@ -134,14 +137,16 @@ OpenCV figures are Python calls and include the binding overhead (a trivial `cv2
 | `cv2.solvePnP(IPPE_SQUARE)` (first solution only) | — | {cv['solvePnP_ippe_square']:.2f} µs | {cv['solvePnP_ippe_square'] - cv['binding_overhead']:.2f} µs | {(cv['solvePnP_ippe_square'] - cv['binding_overhead']) / ours_solve:.1f}× |
 | LM refinement ≤ 20 iterations (`refine` / `solvePnPRefineLM`) | {ours_refine:.2f} µs | {cv['solvePnPRefineLM']:.2f} µs | {cv['solvePnPRefineLM'] - cv['binding_overhead']:.2f} µs | {(cv['solvePnPRefineLM'] - cv['binding_overhead']) / ours_refine:.1f}× |
 | identify, DICT_5X5_1000, 1 bit flipped | {ours_id * 1000:.0f} ns | {cv['identify_5x5_1000']:.2f} µs | {cv['identify_5x5_1000'] - cv['binding_overhead']:.2f} µs | {(cv['identify_5x5_1000'] - cv['binding_overhead']) / ours_id:.0f}× |
-| identify, DICT_5X5_1000, not a marker (full scan) | {ours_noise * 1000:.0f} ns | — | — | — |
+| identify, DICT_5X5_1000, random 25-bit word (no marker) | {ours_noise * 1000:.0f} ns | — | — | — |
 | marker image 600 px (`render_marker` / `generateImageMarker`) | {ours_render:.1f} µs | {cv['generateImageMarker_600']:.1f} µs | {cv['generateImageMarker_600'] - cv['binding_overhead']:.1f} µs | {(cv['generateImageMarker_600'] - cv['binding_overhead']) / ours_render:.1f}× |
 
 Notes: `solve_square` undistorts the corners to convergence (Newton), OpenCV stops after 5 fixed-point
 iterations, so ours does more work per corner and is more accurate (see `crates/vision/tests/pose_opencv.rs`).
 `refine` runs up to 20 LM steps from the IPPE pose and stops at convergence; OpenCV's default criteria
 (20 iterations, FLT_EPSILON) stop earlier in the cost. The binding overhead is only an estimate (argument
-conversion differs between calls); OpenCV's identify is timed with its Python wrapper and a Mat per call.
+conversion differs between calls). OpenCV's `Dictionary.identify` is timed through its Python wrapper (a Mat per
+call, so the overhead is larger than the estimate) and scans all 1000 ids × 4 rotations, as `detectMarkers` does for
+every candidate; ours uses a multi-index (pigeonhole over code chunks) and an exact-match binary search.
 
 """
     write_section(text)

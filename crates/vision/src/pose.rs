@@ -145,7 +145,17 @@ pub fn reprojection_error_px(
     side_m: f64,
     camera: &CameraModel,
 ) -> f64 {
-    let rot = matrix_from_rvec(rvec);
+    reprojection_error_rot_px(&matrix_from_rvec(rvec), tvec, corners_px, side_m, camera)
+}
+
+/// [`reprojection_error_px`] with the rotation as a matrix.
+fn reprojection_error_rot_px(
+    rot: &Matrix3<f64>,
+    tvec: &Vector3<f64>,
+    corners_px: &[[f64; 2]; 4],
+    side_m: f64,
+    camera: &CameraModel,
+) -> f64 {
     let mut sum = 0.0;
     for (p, c) in square_object_points(side_m).iter().zip(corners_px) {
         let pc = rot * p + tvec;
