@@ -16,6 +16,7 @@ pub mod baseline;
 pub mod correction;
 pub mod estimator;
 pub mod filter;
+pub mod front;
 pub mod metrics;
 pub mod mission;
 pub mod stats;

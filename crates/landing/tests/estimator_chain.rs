@@ -12,6 +12,7 @@ use touchdown_core::pose::{Pose, Rotation};
 use touchdown_landing::correction::CorrectionModel;
 use touchdown_landing::estimator::{EstimateError, Estimator, EstimatorConfig};
 use touchdown_vision::camera::CameraModel;
+use touchdown_vision::pose::solve_square;
 
 fn home() -> Geodetic {
     Geodetic::from_degrees(40.4168, -3.7038, 650.0)
@@ -160,4 +161,45 @@ fn the_correction_is_applied_to_the_pad_to_uav_vector() {
     assert!((r.p_pad_ned_m - true_pad).norm() > 0.5, "raw estimate is biased");
     assert!((c.p_pad_ned_m - true_pad).norm() < 1e-6, "corrected {:?}", c.p_pad_ned_m);
     assert!((c.raw_pad_to_uav_ned_m - r.pad_to_uav_ned_m).norm() < 1e-12);
+}
+
+#[test]
+fn through_ippe_from_projected_corners_recovers_the_pad() {
+    // the paper's calibrated camera (Table 2, with distortion), corners projected from the hand-built
+    // scene, pose by our IPPE, then the chain: the pad must come back to 1e-6 m without noise
+    let cam = CameraModel {
+        fx: 293.35,
+        fy: 293.31,
+        cx: 319.64,
+        cy: 239.64,
+        dist: [16.44e-4, 35.89e-4, 6.35e-4, -6.35e-4, 100.7e-4],
+        width: 640,
+        height: 480,
+    };
+    let pad_ned = Vector3::new(-0.6, 0.9, 0.0);
+    for (p_uav, att, pad_yaw) in [
+        (Vector3::new(3.0, 2.0, -10.0), EulerZyx::from_degrees(3.0, -2.0, 40.0), 10f64.to_radians()),
+        (Vector3::new(-1.0, 0.5, -4.0), EulerZyx::from_degrees(-5.0, 4.0, -120.0), 0.0),
+    ] {
+        let ideal = observation(p_uav, att, pad_ned, pad_yaw);
+        let mut corners = [[0.0; 2]; 4];
+        for (k, (x, y)) in [(-0.5, 0.5), (0.5, 0.5), (0.5, -0.5), (-0.5, -0.5)].into_iter().enumerate() {
+            let p = ideal.camera_from_marker * touchdown_core::Point::<Marker>::new(x, y, 0.0);
+            corners[k] = cam.project(&[p.x(), p.y(), p.z()]).unwrap();
+        }
+        let sol = solve_square(&corners, 1.0, &cam).unwrap();
+        let obs = MarkerObservation {
+            id: 68,
+            corners_px: corners,
+            camera_from_marker: sol.best.camera_from_marker(),
+            reprojection_error_px: sol.best.reprojection_error_px,
+            ambiguity_ratio: 1.0 / sol.ambiguity_ratio.max(1e-300),
+        };
+        let mut est = Estimator::new(EstimatorConfig::default(), MountChain::default(), None).unwrap();
+        est.push_nav(nav(0.0, p_uav, att));
+        let e = est.process(0.0, &[obs]).unwrap().unwrap();
+        // 1e-6 m: IPPE on exact corners is exact up to the undistortion's convergence (~1e-12 in
+        // normalised coordinates) magnified by the 10 m range
+        assert!((e.p_pad_ned_m - pad_ned).norm() < 1e-6, "pad {:?} from {p_uav:?}", e.p_pad_ned_m);
+    }
 }

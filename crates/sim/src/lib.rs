@@ -10,3 +10,4 @@ pub mod camera;
 pub mod render;
 pub mod scene;
 pub mod vehicle;
+pub mod world;
