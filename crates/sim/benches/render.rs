@@ -1,1 +1,133 @@
-fn main() {}
+//! Renderer speed: one 640×480 anti-aliased frame (target ≤ 1 ms on one core), split into its
+//! parts so that RESULTS.md can say where the time goes.
+//!
+//! `cargo bench -p touchdown-sim --bench render`
+//!
+//! Measured in *thread CPU time* (`/proc/thread-self/schedstat`, nanoseconds the thread ran), on
+//! a one-thread rayon pool: the shared 2-core machine this project is built on runs at load 10+,
+//! where wall time measures the scheduler, not the renderer. The 2-thread group is wall time.
+
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use nalgebra::Vector3;
+use std::hint::black_box;
+use touchdown_core::euler::EulerZyx;
+use touchdown_core::image::GrayImage;
+use touchdown_core::rng::Rng;
+use touchdown_core::{Body, Ned, Pose};
+use touchdown_sim::camera::{SimCamera, SimCameraConfig};
+use touchdown_sim::render::{Renderer, Sensor, ned_from_camera};
+use touchdown_sim::scene::{Scene, SceneConfig};
+
+fn vehicle(n: f64, e: f64, d: f64, roll: f64, pitch: f64, yaw: f64) -> Pose<Ned, Body> {
+    Pose::from_parts(EulerZyx::from_degrees(roll, pitch, yaw).rotation(), Vector3::new(n, e, d))
+}
+
+/// Nanoseconds this thread has run on a CPU (Linux `schedstat`); 0 if unavailable.
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+/// Criterion measurement: thread CPU time.
+struct ThreadCpu;
+struct NsFormatter;
+
+impl ValueFormatter for NsFormatter {
+    fn scale_values(&self, typical_ns: f64, values: &mut [f64]) -> &'static str {
+        let (k, unit) = if typical_ns < 1e3 {
+            (1.0, "ns")
+        } else if typical_ns < 1e6 {
+            (1e-3, "µs (cpu)")
+        } else {
+            (1e-6, "ms (cpu)")
+        };
+        values.iter_mut().for_each(|v| *v *= k);
+        unit
+    }
+    fn scale_throughputs(&self, _typical: f64, _t: &Throughput, _values: &mut [f64]) -> &'static str {
+        "n/a"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+impl Measurement for ThreadCpu {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        thread_cpu_ns().saturating_sub(i)
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &NsFormatter
+    }
+}
+
+fn bench(c: &mut Criterion<ThreadCpu>) {
+    let cam = SimCamera::new(&SimCameraConfig::default()).expect("camera");
+    let textured = Scene::new(&SceneConfig::default(), 1).expect("scene");
+    let mut flat_cfg = SceneConfig::default();
+    flat_cfg.ground.textured = false;
+    let flat = Scene::new(&flat_cfg, 1).expect("scene");
+    let poses = [
+        ("down_10m", vehicle(0.5, 0.3, -10.0, 0.0, 0.0, 20.0)),
+        ("down_3m", vehicle(0.1, 0.1, -3.0, 2.0, -3.0, 20.0)),
+        ("oblique_horizon", vehicle(0.0, 0.0, -8.0, 0.0, 45.0, 0.0)),
+    ];
+    for threads in [1usize] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        let mut g = c.benchmark_group(format!("render_{threads}thread"));
+        for (name, pose) in &poses {
+            let pc = ned_from_camera(&cam, pose);
+            let mut r = Renderer::new(&textured, &cam).expect("renderer");
+            let mut rng = Rng::new(1);
+            let mut img = GrayImage::default();
+            g.bench_function(format!("frame_textured_noisy/{name}"), |b| {
+                pool.install(|| b.iter(|| r.render(black_box(&pc), &mut rng, &mut img).expect("render")))
+            });
+            g.bench_function(format!("radiance_textured/{name}"), |b| {
+                pool.install(|| b.iter(|| black_box(r.render_radiance(black_box(&pc)).expect("render").len())))
+            });
+            let mut rf = Renderer::new(&flat, &cam).expect("renderer");
+            g.bench_function(format!("radiance_untextured/{name}"), |b| {
+                pool.install(|| b.iter(|| black_box(rf.render_radiance(black_box(&pc)).expect("render").len())))
+            });
+        }
+        let radiance = vec![0.3f32; 640 * 480];
+        let noisy = Sensor::new(&SimCameraConfig::default());
+        let clean = Sensor::new(&SimCameraConfig::default().without_noise());
+        let mut img = GrayImage::default();
+        g.bench_function("sensor_noisy", |b| {
+            pool.install(|| b.iter(|| noisy.expose(black_box(&radiance), 640, 7, &mut img)))
+        });
+        g.bench_function("sensor_clean", |b| {
+            pool.install(|| b.iter(|| clean.expose(black_box(&radiance), 640, 7, &mut img)))
+        });
+        g.finish();
+    }
+    c.bench_function("renderer_new_640x480", |b| {
+        b.iter(|| Renderer::new(black_box(&textured), &cam).expect("renderer"))
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().with_measurement(ThreadCpu).sample_size(20).measurement_time(std::time::Duration::from_secs(3)).warm_up_time(std::time::Duration::from_secs(1));
+    targets = bench
+}
+criterion_main!(benches);

@@ -789,6 +789,16 @@ impl Scene {
         self.texture.albedo(n, e, footprint_m)
     }
 
+    /// The ground texture alone (ignoring decals) at a point, for a footprint of `footprint_m`.
+    pub fn texture_albedo(&self, n: f64, e: f64, footprint_m: f64) -> f32 {
+        self.texture.albedo(n, e, footprint_m)
+    }
+
+    /// True when the ground has a procedural texture (false: uniform albedo).
+    pub fn is_textured(&self) -> bool {
+        self.texture.textured
+    }
+
     /// Coverage of a ground box by the sharp patterns (decals): `Uniform` if one decal covers it
     /// uniformly, `Edge` if an edge of a decal may cross it, `Outside` if only texture is there.
     pub fn ground_coverage(&self, b: &GroundBox) -> Coverage {
@@ -869,9 +879,15 @@ fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Lattice hash: the two indices are spread by odd constants, combined with the seed, and mixed by
+/// one multiply–xorshift round (enough to decorrelate neighbouring lattice values; the texture
+/// needs no cryptographic quality, and it is the inner loop of the renderer).
 #[inline]
 fn hash2(ix: i64, iy: i64, seed: u64) -> u64 {
-    mix64((ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ seed)
+    let mut z =
+        (ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ seed;
+    z = (z ^ (z >> 32)).wrapping_mul(0xD6E8_FEB8_6659_FD93);
+    z ^ (z >> 29)
 }
 
 #[inline]

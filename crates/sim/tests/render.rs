@@ -237,7 +237,11 @@ fn motion_blur_averages_the_exposure() {
     let (mut still, mut same, mut moved) = (GrayImage::default(), GrayImage::default(), GrayImage::default());
     r.render(&p0, &mut Rng::new(0), &mut still).unwrap();
     r.render_motion(&p0, &p0, &mut Rng::new(0), &mut same).unwrap();
-    assert_eq!(still, same, "no motion, no blur");
+    // slerp/lerp of a pose with itself returns it up to rounding (≈1e-16), which can move a value
+    // across an 8-bit rounding boundary: at most 1 DN, on few pixels
+    let diff: Vec<i32> = still.data().iter().zip(same.data()).map(|(a, b)| (*a as i32 - *b as i32).abs()).collect();
+    assert!(diff.iter().all(|&d| d <= 1), "no motion, no blur");
+    assert!(diff.iter().filter(|&&d| d > 0).count() < 640 * 480 / 100);
     r.render_motion(&p0, &p1, &mut Rng::new(0), &mut moved).unwrap();
     // a 0.3 m move at 5 m is ≈ 18 px of smear: the marker's black border row gets grey
     let grads = |img: &GrayImage| -> i64 {

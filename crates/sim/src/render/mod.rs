@@ -12,7 +12,8 @@
 //! 2. Per frame the corner rays are rotated into NED and intersected with the ground (and the
 //!    prism where its projection may be). A pixel whose four corners land on the same surface and
 //!    whose footprint (the box of the four hits) lies inside one uniform part of a pattern, or
-//!    only on the smooth texture, is shaded once (the texture is band-limited to the footprint).
+//!    only on the smooth texture, is shaded once (the texture is band-limited to the footprint and,
+//!    for speed, evaluated on a lattice of every second pixel corner and interpolated bilinearly).
 //!    Any other pixel — an edge of a marker cell, of the quiet zone, of the chessboard, the prism's
 //!    silhouette, the horizon — is supersampled with `samples` rays on a Fibonacci lattice
 //!    (21 by default: every sample has its own row and column, so an axis-aligned edge is resolved
@@ -188,6 +189,9 @@ pub struct Renderer {
     pattern: Vec<[f64; 2]>,
     /// Per-frame traced corners.
     corner_hits: Vec<Hit>,
+    /// Texture sampled every second pixel corner, `(W/2+1) × (H/2+1)`; NaN where the corner does
+    /// not see the ground.
+    tex_grid: Vec<f32>,
     /// Linear radiance of the current frame.
     radiance: Vec<f32>,
     /// Accumulator for motion blur.
@@ -255,6 +259,7 @@ impl Renderer {
             center_rays,
             pattern: sample_pattern(options.samples),
             corner_hits: vec![Hit::Sky; (w + 1) * (h + 1)],
+            tex_grid: vec![f32::NAN; (w / 2 + 1) * (h / 2 + 1)],
             radiance: vec![0.0; w * h],
             accum: vec![0.0; w * h],
             sensor: Sensor::new(camera.config()),
@@ -343,7 +348,14 @@ impl Renderer {
                 *h = geo.trace(ray);
             }
         });
-        // 2. shade pixels
+        // 2. the texture on a 2-pixel lattice (see `texture_lattice`)
+        let textured = self.scene.is_textured();
+        if textured {
+            texture_lattice(&self.scene, &self.corner_hits, w, self.height, &mut self.tex_grid);
+        }
+        // 3. shade pixels
+        let tex_grid = &self.tex_grid;
+        let tw = w / 2 + 1;
         let corner_hits = &self.corner_hits;
         let center_rays = &self.center_rays;
         let pattern = &self.pattern;
@@ -355,7 +367,8 @@ impl Renderer {
             let rbot = &corner_rays[(j + 1) * (w + 1)..(j + 2) * (w + 1)];
             for (i, px) in row.iter_mut().enumerate() {
                 let c = [top[i], top[i + 1], bot[i + 1], bot[i]];
-                let single = if all { None } else { shade_uniform(&geo, &c, &center_rays[j * w + i]) };
+                let tex = if textured { interpolate_texture(tex_grid, tw, i, j) } else { None };
+                let single = if all { None } else { shade_uniform(&geo, &c, &center_rays[j * w + i], tex) };
                 *px = match single {
                     Some(v) => v,
                     None => supersample(&geo, [&rtop[i], &rtop[i + 1], &rbot[i], &rbot[i + 1]], &c, pattern),
@@ -434,10 +447,63 @@ fn interpolate(a: &Isometry3<f64>, b: &Isometry3<f64>, s: f64) -> Isometry3<f64>
     Isometry3::from_parts(t.into(), q)
 }
 
-/// Shades a pixel with one sample if its four corners `c` (TL, TR, BR, BL) show one uniform
-/// region; `None` when it must be supersampled.
+/// Samples the ground texture at every second pixel corner (where the corner sees the ground),
+/// with the footprint of a 2-pixel cell. Texture-only pixels are then shaded by bilinear
+/// interpolation of this lattice at their centre: the texture is band-limited to ≥ 2 footprints
+/// anyway (its octaves fade out below 4 footprints), so the lattice costs little detail and saves
+/// three quarters of the texture evaluations, which dominate the frame time.
+fn texture_lattice(scene: &Scene, corner_hits: &[Hit], w: usize, h: usize, out: &mut [f32]) {
+    let tw = w / 2 + 1;
+    let ground = |ci: usize, cj: usize| -> Option<(f64, f64)> {
+        match corner_hits.get(cj.min(h) * (w + 1) + ci.min(w)) {
+            Some(Hit::Ground(n, e)) => Some((*n, *e)),
+            _ => None,
+        }
+    };
+    out.par_chunks_mut(tw).enumerate().for_each(|(gj, row)| {
+        for (gi, t) in row.iter_mut().enumerate() {
+            let (ci, cj) = (2 * gi, 2 * gj);
+            *t = match ground(ci, cj) {
+                None => f32::NAN,
+                Some((n, e)) => {
+                    // footprint: the largest ground step to a lattice neighbour
+                    let mut fp = 0.0f64;
+                    for (ni, nj) in [(ci + 2, cj), (ci.saturating_sub(2), cj), (ci, cj + 2), (ci, cj.saturating_sub(2))]
+                    {
+                        if let Some((n2, e2)) = ground(ni, nj) {
+                            fp = fp.max((n2 - n).abs().max((e2 - e).abs()));
+                        }
+                    }
+                    scene.texture_albedo(n, e, fp)
+                }
+            };
+        }
+    });
+}
+
+/// Bilinear interpolation of the texture lattice at the centre of pixel (i, j), which lies at
+/// lattice coordinates ((i + ½)/2, (j + ½)/2); `None` if a lattice point is missing.
 #[inline]
-fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4], center_ray: &[f64; 3]) -> Option<f32> {
+fn interpolate_texture(grid: &[f32], tw: usize, i: usize, j: usize) -> Option<f32> {
+    let (i0, j0) = (i / 2, j / 2);
+    let fx = if i % 2 == 0 { 0.25f32 } else { 0.75 };
+    let fy = if j % 2 == 0 { 0.25f32 } else { 0.75 };
+    if i0 + 1 >= tw {
+        return None;
+    }
+    let a = *grid.get(j0 * tw + i0)?;
+    let b = *grid.get(j0 * tw + i0 + 1)?;
+    let c = *grid.get((j0 + 1) * tw + i0)?;
+    let d = *grid.get((j0 + 1) * tw + i0 + 1)?;
+    let v = (a + (b - a) * fx) + ((c + (d - c) * fx) - (a + (b - a) * fx)) * fy;
+    if v.is_nan() { None } else { Some(v) }
+}
+
+/// Shades a pixel with one sample if its four corners `c` (TL, TR, BR, BL) show one uniform
+/// region; `None` when it must be supersampled. `tex` is the interpolated texture at the pixel
+/// centre, when available.
+#[inline]
+fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4], center_ray: &[f64; 3], tex: Option<f32>) -> Option<f32> {
     if !(c[0].same_surface(&c[1]) && c[0].same_surface(&c[2]) && c[0].same_surface(&c[3])) {
         return None;
     }
@@ -459,6 +525,9 @@ fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4], center_ray: &[f64; 3]) -
                 Coverage::Uniform(a) => Some(a),
                 Coverage::Edge => None,
                 Coverage::Outside => {
+                    if tex.is_some() {
+                        return tex;
+                    }
                     let fp = (b.n1 - b.n0).max(b.e1 - b.e0);
                     let hit = geo.trace(center_ray);
                     match hit {
