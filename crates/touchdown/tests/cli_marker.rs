@@ -2,6 +2,7 @@
 //! library's `render_marker`, itself tested pixel for pixel against OpenCV in
 //! `crates/vision/tests/marker_opencv.rs`), the SVG is written to scale, bad input is a clear
 //! error that leaves an existing output file untouched.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests: a failed unwrap is a failed test
 
 use std::path::PathBuf;
 use std::process::Command;

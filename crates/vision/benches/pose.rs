@@ -5,6 +5,8 @@
 //! Each `pose/*` iteration processes all cases; divide by the case count (printed) for a
 //! per-marker time.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench setup on committed fixtures
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -392,10 +392,10 @@ impl Dictionary {
     pub fn identify(&self, code: u64, max_hamming: u32) -> Option<Match> {
         let to_match = |slot: usize, hamming: u32| Match { id: (slot / 4) as u32, rotation: (slot % 4) as u8, hamming };
         let first = self.exact.partition_point(|&(c, _)| c < code);
-        if let Some(&(c, slot)) = self.exact.get(first) {
-            if c == code {
-                return Some(to_match(slot as usize, 0));
-            }
+        if let Some(&(c, slot)) = self.exact.get(first)
+            && c == code
+        {
+            return Some(to_match(slot as usize, 0));
         }
         if max_hamming == 0 {
             return None;

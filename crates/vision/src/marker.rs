@@ -280,6 +280,7 @@ pub fn helipad_svg(
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)] // tests: a failed unwrap is a failed test
 mod tests {
     use super::*;
 

@@ -305,12 +305,12 @@ fn square_homography(q: &[[f64; 2]; 4], side_m: f64) -> Result<Matrix3<f64>, Pos
     Ok(hm / scale)
 }
 
+/// A rotation matrix and translation of `camera_from_marker` (`p_camera = R · p_marker + t`).
+pub type RotationTranslation = (Matrix3<f64>, Vector3<f64>);
+
 /// IPPE on corners already in normalised, undistorted coordinates (x, y) = (X/Z, Y/Z): the two
 /// `(R, t)` of `camera_from_marker`, in the order of the paper (`+b` first), unsorted.
-pub fn ippe_square_normalized(
-    normalized: &[[f64; 2]; 4],
-    side_m: f64,
-) -> Result<[(Matrix3<f64>, Vector3<f64>); 2], PoseError> {
+pub fn ippe_square_normalized(normalized: &[[f64; 2]; 4], side_m: f64) -> Result<[RotationTranslation; 2], PoseError> {
     if !normalized.iter().flatten().all(|v| v.is_finite()) {
         return Err(PoseError::NotFinite { what: "normalised corner" });
     }
@@ -362,7 +362,7 @@ pub fn ippe_square_normalized(
         b1 = -b1; // b0·b1 = −(column 1 · column 2 of R̃) makes the 3-D columns orthogonal
     }
     let object = square_object_points(side_m);
-    let solve = |sign: f64| -> Result<(Matrix3<f64>, Vector3<f64>), PoseError> {
+    let solve = |sign: f64| -> Result<RotationTranslation, PoseError> {
         let c0 = Vector3::new(rt[(0, 0)], rt[(1, 0)], sign * b0);
         let c1 = Vector3::new(rt[(0, 1)], rt[(1, 1)], sign * b1);
         let local = Matrix3::from_columns(&[c0, c1, c0.cross(&c1)]);
@@ -499,6 +499,7 @@ pub fn refine(
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)] // tests: a failed unwrap is a failed test
 mod tests {
     use super::*;
 

@@ -2,6 +2,7 @@
 //! `bytesList`, and `markerSize` / `maxCorrectionBits` / count equal OpenCV's. The reference data
 //! was written by `tools/fixtures/dictionaries.py` straight from `cv2.aruco` (OpenCV 5.1), as raw
 //! bytes, independently of the hex tables the library compiles in.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests: a failed unwrap is a failed test
 
 use touchdown_vision::dictionary::{Dictionary, Match, PREDEFINED_NAMES};
 

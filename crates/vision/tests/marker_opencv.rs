@@ -2,6 +2,7 @@
 //! `tests/data/markers/` written by `tools/fixtures/markers.py` (OpenCV 5.1): a CRC-32 of every
 //! OpenCV image (every id of DICT_5X5_1000 at five sizes, id 68 at every size 7..400, borders 1–3,
 //! samples of every other dictionary) and a few full PNGs compared byte by byte.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests: a failed unwrap is a failed test
 
 use touchdown_vision::dictionary::Dictionary;
 use touchdown_vision::marker::render_marker;

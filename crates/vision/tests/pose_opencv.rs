@@ -5,6 +5,7 @@
 //! References per case: `cv2.solvePnPGeneric(SOLVEPNP_IPPE_SQUARE)` on the pixels (both
 //! solutions), the same on corners undistorted to convergence ("exact"), and
 //! `cv2.solvePnPRefineLM` (default and tight criteria).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests: a failed unwrap is a failed test
 
 use nalgebra::Vector3;
 use serde_json::Value;
@@ -142,16 +143,11 @@ fn ippe_equals_opencv_on_every_committed_case() {
         } else {
             [compat.best.reprojection_error_px, compat.alternative.reprojection_error_px]
         };
-        for k in 0..2 {
-            let d = (compat_err[k] - c.cv_errors_px[k]).abs();
+        for (k, (ours_k, cv_k)) in compat_err.iter().zip(&c.cv_errors_px).enumerate() {
+            let d = (ours_k - cv_k).abs();
             max_err = max_err.max(d);
             // 1e-6 px: the pose agreement above moves the error by far less
-            assert!(
-                d < 1e-6 * (1.0 + c.cv_errors_px[k]),
-                "case {i}: error {k}: {} vs {}",
-                compat_err[k],
-                c.cv_errors_px[k]
-            );
+            assert!(d < 1e-6 * (1.0 + cv_k), "case {i}: error {k}: {ours_k} vs {cv_k}");
         }
         assert!(sol.best.reprojection_error_px <= sol.alternative.reprojection_error_px);
         assert!((0.0..=1.0).contains(&sol.ambiguity_ratio));

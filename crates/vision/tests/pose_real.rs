@@ -6,6 +6,7 @@
 //! Checks parity with `cv2.solvePnPGeneric(SOLVEPNP_IPPE_SQUARE)` on real, noisy corners with a
 //! strongly distorted lens (k3 ≈ 3), and a physical fact no reference is needed for: the markers of
 //! one board are coplanar, so their normals agree.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests: a failed unwrap is a failed test
 
 use nalgebra::Vector3;
 use serde_json::Value;
@@ -28,7 +29,9 @@ fn real_corners_parity_and_coplanar_board() {
     let side = root["marker_length_m"].as_f64().unwrap();
     let markers = root["markers"].as_array().unwrap();
     assert!(markers.len() >= 60);
-    let mut by_image: std::collections::BTreeMap<String, Vec<(Vector3<f64>, Vector3<f64>, f64)>> = Default::default();
+    // per image: (normal of best, normal of alternative, ambiguity ratio)
+    type Normals = Vec<(Vector3<f64>, Vector3<f64>, f64)>;
+    let mut by_image: std::collections::BTreeMap<String, Normals> = Default::default();
     let (mut worst_exact, mut worst_cv) = (0.0f64, 0.0f64);
     for m in markers {
         let mut corners = [[0.0; 2]; 4];
