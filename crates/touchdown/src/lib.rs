@@ -7,4 +7,9 @@
 
 pub mod camera_file;
 pub mod cmd;
+pub mod config;
+pub mod draw;
+pub mod experiment;
+pub mod flightlog;
 pub mod io;
+pub mod plot;
