@@ -572,6 +572,8 @@ pub struct Scene {
     config: SceneConfig,
     /// Ground patterns, topmost first.
     decals: Vec<Decal>,
+    /// Box `[n0, n1, e0, e1]` containing every decal (quick reject for texture-only samples).
+    decal_bounds: [f64; 4],
     texture: Texture,
     prism: Option<Prism>,
     /// Irradiance factor of each prism face (ground = 1), indexed like [`PrismFace`].
@@ -734,9 +736,17 @@ impl Scene {
                 face_light[k] = if f == PrismFace::Bottom { 0.0 } else { e as f32 };
             }
         }
+        let mut decal_bounds = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+        for d in &decals {
+            decal_bounds[0] = decal_bounds[0].min(d.center_n - d.bound_m);
+            decal_bounds[1] = decal_bounds[1].max(d.center_n + d.bound_m);
+            decal_bounds[2] = decal_bounds[2].min(d.center_e - d.bound_m);
+            decal_bounds[3] = decal_bounds[3].max(d.center_e + d.bound_m);
+        }
         Ok(Self {
             config: config.clone(),
             decals,
+            decal_bounds,
             texture: Texture::new(g, seed),
             prism,
             face_light,
@@ -802,6 +812,10 @@ impl Scene {
     /// Coverage of a ground box by the sharp patterns (decals): `Uniform` if one decal covers it
     /// uniformly, `Edge` if an edge of a decal may cross it, `Outside` if only texture is there.
     pub fn ground_coverage(&self, b: &GroundBox) -> Coverage {
+        let [n0, n1, e0, e1] = self.decal_bounds;
+        if b.n1 < n0 || b.n0 > n1 || b.e1 < e0 || b.e0 > e1 {
+            return Coverage::Outside;
+        }
         for d in &self.decals {
             match d.coverage(b) {
                 Coverage::Outside => continue,
@@ -895,11 +909,19 @@ fn unit(h: u64) -> f64 {
     (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// `x.floor()` as an integer without a libm call (baseline x86-64 has no rounding instruction);
+/// saturates far outside any scene (|x| > 9.2e18).
+#[inline]
+fn floor_i64(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x { i - 1 } else { i }
+}
+
 /// Value noise in [0, 1] with quintic interpolation (C² continuous), lattice spacing 1.
 #[inline]
 fn value_noise(x: f64, y: f64, seed: u64) -> f64 {
-    let (fx, fy) = (x.floor(), y.floor());
-    let (ix, iy) = (fx as i64, fy as i64);
+    let (ix, iy) = (floor_i64(x), floor_i64(y));
+    let (fx, fy) = (ix as f64, iy as f64);
     let (tx, ty) = (x - fx, y - fy);
     let sx = tx * tx * tx * (tx * (tx * 6.0 - 15.0) + 10.0);
     let sy = ty * ty * ty * (ty * (ty * 6.0 - 15.0) + 10.0);
@@ -972,14 +994,15 @@ impl Texture {
 
         // blobs, one chance per 3 m cell, entirely inside their cell
         let cell = 3.0;
-        let (cn, ce) = ((n / cell).floor(), (e / cell).floor());
-        let h = hash2(cn as i64, ce as i64, s ^ 2);
+        let (icn, ice) = (floor_i64(n / cell), floor_i64(e / cell));
+        let (cn, ce) = (icn as f64, ice as f64);
+        let h = hash2(icn, ice, s ^ 2);
         if unit(h) < self.blob_p {
             let h2 = mix64(h);
             let r = 0.2 + 0.7 * unit(h2);
             let pn = cn * cell + r + (cell - 2.0 * r) * unit(mix64(h2 ^ 1));
             let pe = ce * cell + r + (cell - 2.0 * r) * unit(mix64(h2 ^ 2));
-            let d = (n - pn).hypot(e - pe);
+            let d = ((n - pn) * (n - pn) + (e - pe) * (e - pe)).sqrt();
             let edge = fp.max(0.03);
             let inside = fade_out(d, r - edge / 2.0, r + edge / 2.0);
             let target = if unit(mix64(h2 ^ 3)) < 0.5 { 0.05 } else { 0.5 };
@@ -998,8 +1021,9 @@ impl Texture {
         }
 
         // clutter, one chance per 1 m cell: a rotated rectangle inside its cell
-        let (kn, ke) = (n.floor(), e.floor());
-        let h = hash2(kn as i64, ke as i64, s ^ 4);
+        let (ikn, ike) = (floor_i64(n), floor_i64(e));
+        let (kn, ke) = (ikn as f64, ike as f64);
+        let h = hash2(ikn, ike, s ^ 4);
         if unit(h) < self.clutter_p {
             let h2 = mix64(h);
             let len = 0.1 + 0.3 * unit(h2);

@@ -529,9 +529,9 @@ fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4], center_ray: &[f64; 3], t
                         return tex;
                     }
                     let fp = (b.n1 - b.n0).max(b.e1 - b.e0);
-                    let hit = geo.trace(center_ray);
-                    match hit {
-                        Hit::Ground(..) => Some(geo.shade(&hit, fp)),
+                    // no decal in the footprint: the texture alone
+                    match geo.trace(center_ray) {
+                        Hit::Ground(n, e) => Some(geo.scene.texture_albedo(n, e, fp)),
                         _ => None,
                     }
                 }
