@@ -186,7 +186,9 @@ impl SimWorld {
         let latency = cfg.latency_s.max(0.0);
         let exposure = cfg.exposure_time_s.max(0.0);
         let blur = cfg.motion_blur_samples > 1 && exposure > 0.0;
-        let t_e = self.next_exposure_s;
+        // never in the past: if the vehicle was stepped directly (scripted flying), the next
+        // exposure is now
+        let t_e = self.next_exposure_s.max(self.vehicle.time_s());
         let mut image = GrayImage::default();
         if self.render_images {
             if blur {
