@@ -13,9 +13,11 @@
 //! # Method
 //! The corners are undistorted to normalised coordinates first (as OpenCV's `solvePnP` does; we
 //! invert the distortion to convergence, where OpenCV's `solvePnP` stops after `undistortPoints`'
-//! default 5 fixed-point iterations — the only source of difference, up to ≈1e-4 relative in the
-//! pose for wide-angle lenses at the image corners, see `tests/pose_opencv.rs`;
-//! [`Undistortion::OpenCvSolvePnp`] reproduces OpenCV's). Then:
+//! default 5 fixed-point iterations — the only source of difference. For a strongly distorted
+//! lens near the image corners that is not converged: on the committed noise-free cases of the
+//! barrel camera OpenCV's pose is off the truth by up to 0.13 (rotation-matrix entries; 18 of 100
+//! noise-free cases beyond 1e-6), ours by 1.5e-12; see `tests/pose_opencv.rs`.
+//! [`Undistortion::OpenCvSolvePnp`] reproduces OpenCV's to 4e-10). Then:
 //! 1. `H`, the homography from the marker plane (X, Y) to the normalised image, exactly through the
 //!    four corners (unit-square-to-quadrilateral closed form composed with the square's scaling),
 //!    scaled so that `H₃₃ = 1`.
