@@ -30,7 +30,6 @@ fn airborne(cfg: VehicleConfig, seed: u64, alt_m: f64) -> SimVehicle {
 }
 
 struct Sample {
-    t: f64,
     p: Vector3<f64>,
     v: Vector3<f64>,
     yaw_rate: f64,
@@ -53,7 +52,6 @@ fn record(v: &mut SimVehicle, duration_s: f64) -> Vec<Sample> {
         let (phi, theta) = (t.attitude.roll_rad, t.attitude.pitch_rad);
         let yaw_rate = (t.w_body_radps.y * phi.sin() + t.w_body_radps.z * phi.cos()) / theta.cos();
         out.push(Sample {
-            t: t.t_s,
             p: t.p_ned_m,
             v: t.v_ned_mps,
             yaw_rate,
