@@ -2,6 +2,8 @@
 //! paper's camera) and of calibration (13 views of 54 corners, OpenCV's left sample set). The
 //! side-by-side timing with OpenCV in the same run is bench/calibration/run_bench.py.
 
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
 #[path = "../tests/chessboard_common/mod.rs"]
 mod chessboard_common;
 

@@ -30,6 +30,9 @@
 //! RMS conventions are OpenCV's: overall `sqrt(Σ|r|² / N)`, per view `sqrt(Σ_view |r|² / N_view)`
 //! with `|r|` the pixel distance.
 
+// NaN-rejecting checks are written `!(x > 0.0)` on purpose (a NaN must fail them).
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]
+
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 
 use crate::camera::CameraModel;
@@ -277,9 +280,9 @@ pub fn calibrate(
     let (std_free, std_poses) = uncertainty(&sys, sigma2)?;
     let mut std_intrinsics = [0.0; 9];
     for (c, s) in std_free.iter().enumerate() {
-        for r in 0..9 {
+        for (r, out) in std_intrinsics.iter_mut().enumerate() {
             if map.m[(r, c)] != 0.0 {
-                std_intrinsics[r] = map.m[(r, c)].abs() * s;
+                *out = map.m[(r, c)].abs() * s;
             }
         }
     }
@@ -331,10 +334,10 @@ fn validate_inputs(
             return Err(CalibrationError::NotFinite { what: "image points" });
         }
     }
-    if let Some(r) = options.fix_aspect_ratio {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(CalibrationError::InvalidOption("fix_aspect_ratio must be a finite ratio > 0"));
-        }
+    if let Some(r) = options.fix_aspect_ratio
+        && !(r.is_finite() && r > 0.0)
+    {
+        return Err(CalibrationError::InvalidOption("fix_aspect_ratio must be a finite ratio > 0"));
     }
     if let Some(g) = &options.intrinsic_guess {
         g.validate().map_err(|_| CalibrationError::InvalidOption("intrinsic_guess is not a valid camera"))?;
@@ -647,10 +650,8 @@ impl ParamMap {
         let mut m = DMatrix::<f64>::zeros(9, cols.len());
         for (c, &i) in cols.iter().enumerate() {
             m[(i, c)] = 1.0;
-            if i == 1 {
-                if let Some(r) = f.aspect {
-                    m[(0, c)] = r;
-                }
+            if let (1, Some(r)) = (i, f.aspect) {
+                m[(0, c)] = r;
             }
         }
         Self { p: cols.len(), m }
@@ -809,22 +810,22 @@ fn lm(
                 })
                 .collect();
             let cam = camera_of(&th, size);
-            if cam.validate().is_ok() {
-                if let Some(ns) = normal_equations(&cam, &new_poses, views, obj, map) {
-                    if ns.cost.is_finite() && ns.cost <= sys.cost {
-                        let gain = sys.cost - ns.cost;
-                        let old = sys.cost;
-                        *theta = th;
-                        poses.copy_from_slice(&new_poses);
-                        sys = ns;
-                        lambda = (lambda / 10.0).max(1e-15);
-                        accepted = true;
-                        if gain <= rel_tol * old {
-                            return it;
-                        }
-                        break;
-                    }
+            let trial = if cam.validate().is_ok() { normal_equations(&cam, &new_poses, views, obj, map) } else { None };
+            if let Some(ns) = trial
+                && ns.cost.is_finite()
+                && ns.cost <= sys.cost
+            {
+                let gain = sys.cost - ns.cost;
+                let old = sys.cost;
+                *theta = th;
+                poses.copy_from_slice(&new_poses);
+                sys = ns;
+                lambda = (lambda / 10.0).max(1e-15);
+                accepted = true;
+                if gain <= rel_tol * old {
+                    return it;
                 }
+                break;
             }
             lambda *= 10.0;
         }

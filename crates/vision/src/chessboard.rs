@@ -44,6 +44,9 @@
 //! - square patterns (`cols == rows`) additionally prefer a black start square when the colours
 //!   decide.
 
+// NaN-rejecting checks are written `!(x > 0.0)` on purpose (a NaN must fail them).
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]
+
 use touchdown_core::image::GrayImage;
 
 /// Why a detection could not be attempted (a board that is simply not found is `Ok(None)`).
@@ -263,15 +266,16 @@ fn gaussian_blur(src: &Plane, sigma: f64) -> Plane {
     k.iter_mut().for_each(|x| *x /= s);
     let (w, h) = (src.w as isize, src.h as isize);
     let mut tmp = vec![0f32; src.v.len()];
+    // horizontal pass on a border-replicated copy of each row (no index clamping in the loop)
+    let mut pad = vec![0f32; (w + 2 * r) as usize];
     for y in 0..h {
         let row = &src.v[(y * w) as usize..((y + 1) * w) as usize];
-        for x in 0..w {
-            let mut acc = 0f32;
-            for (i, kv) in k.iter().enumerate() {
-                let xx = (x + i as isize - r).clamp(0, w - 1);
-                acc += kv * row[xx as usize];
-            }
-            tmp[(y * w + x) as usize] = acc;
+        for (i, v) in pad.iter_mut().enumerate() {
+            *v = row[(i as isize - r).clamp(0, w - 1) as usize];
+        }
+        let out_row = &mut tmp[(y * w) as usize..((y + 1) * w) as usize];
+        for (x, o) in out_row.iter_mut().enumerate() {
+            *o = k.iter().zip(&pad[x..x + k.len()]).map(|(a, b)| a * b).sum();
         }
     }
     let mut out = vec![0f32; src.v.len()];
@@ -319,6 +323,11 @@ fn candidates(s: &Plane, scale: &ChessboardScale, params: &ChessboardParams) -> 
     }
     let thr = (params.min_response_ratio as f32) * max_r;
     let border = (scale.ring_radius_px.ceil() as usize + 2).max(3);
+    let mut ring = [[0.0; 2]; RING_SAMPLES];
+    for (k, o) in ring.iter_mut().enumerate() {
+        let a = k as f64 * std::f64::consts::TAU / RING_SAMPLES as f64;
+        *o = [scale.ring_radius_px * a.cos(), scale.ring_radius_px * a.sin()];
+    }
     let mut out = Vec::new();
     if w <= 2 * border || h <= 2 * border {
         return out;
@@ -351,7 +360,7 @@ fn candidates(s: &Plane, scale: &ChessboardScale, params: &ChessboardParams) -> 
             let px = parabola_peak(resp[y * w + x - 1], r, resp[y * w + x + 1]);
             let py = parabola_peak(resp[(y - 1) * w + x], r, resp[(y + 1) * w + x]);
             let p = [x as f64 + px, y as f64 + py];
-            if let Some((e, dark)) = ring_test(s, p, scale.ring_radius_px, params.min_contrast) {
+            if let Some((e, dark)) = ring_test(s, p, &ring, params.min_contrast) {
                 out.push(Cand { p, e, dark, response: r as f64 });
             }
         }
@@ -367,12 +376,16 @@ fn parabola_peak(a: f32, b: f32, c: f32) -> f64 {
 const RING_SAMPLES: usize = 32;
 
 /// The X-junction test (see module docs). Returns the two edge directions and a dark direction.
-fn ring_test(s: &Plane, p: [f64; 2], radius: f64, min_contrast: f64) -> Option<([[f64; 2]; 2], [f64; 2])> {
+fn ring_test(
+    s: &Plane,
+    p: [f64; 2],
+    ring: &[[f64; 2]; RING_SAMPLES],
+    min_contrast: f64,
+) -> Option<([[f64; 2]; 2], [f64; 2])> {
     let mut v = [0f64; RING_SAMPLES];
     let step = std::f64::consts::TAU / RING_SAMPLES as f64;
-    for (k, val) in v.iter_mut().enumerate() {
-        let a = k as f64 * step;
-        *val = s.sample(p[0] + radius * a.cos(), p[1] + radius * a.sin());
+    for (val, o) in v.iter_mut().zip(ring) {
+        *val = s.sample(p[0] + o[0], p[1] + o[1]);
     }
     let (mn, mx) = v.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
     if mx - mn < min_contrast {
@@ -460,14 +473,53 @@ fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[1] - a[1] * b[0]
 }
 
+/// Candidate indices binned on a square grid of cells, for radius queries.
+struct Buckets {
+    cell_px: f64,
+    nx: usize,
+    ny: usize,
+    cells: Vec<Vec<usize>>,
+}
+
+impl Buckets {
+    fn new(cands: &[Cand], width: usize, height: usize) -> Self {
+        let cell_px = 16.0;
+        let nx = (width as f64 / cell_px).ceil() as usize + 1;
+        let ny = (height as f64 / cell_px).ceil() as usize + 1;
+        let mut cells = vec![Vec::new(); nx * ny];
+        for (k, c) in cands.iter().enumerate() {
+            let cx = ((c.p[0] / cell_px).floor().max(0.0) as usize).min(nx - 1);
+            let cy = ((c.p[1] / cell_px).floor().max(0.0) as usize).min(ny - 1);
+            cells[cy * nx + cx].push(k);
+        }
+        Self { cell_px, nx, ny, cells }
+    }
+    /// Candidate indices in the cells overlapping the disc (a superset of the disc), in a
+    /// deterministic order.
+    fn around(&self, p: [f64; 2], radius: f64) -> impl Iterator<Item = usize> + '_ {
+        let clamp = |v: f64, n: usize| ((v / self.cell_px).floor().max(0.0) as usize).min(n - 1);
+        let (x0, x1) = (clamp(p[0] - radius, self.nx), clamp(p[0] + radius, self.nx));
+        let (y0, y1) = (clamp(p[1] - radius, self.ny), clamp(p[1] + radius, self.ny));
+        (y0..=y1).flat_map(move |y| (x0..=x1).flat_map(move |x| self.cells[y * self.nx + x].iter().copied()))
+    }
+}
+
 /// Nearest candidate to `pred` within `radius`, not yet used, with an edge along `step`.
-fn nearest(cands: &[Cand], used: &[bool], pred: [f64; 2], radius: f64, step: [f64; 2]) -> Option<usize> {
+fn nearest(
+    cands: &[Cand],
+    buckets: &Buckets,
+    used: &[bool],
+    pred: [f64; 2],
+    radius: f64,
+    step: [f64; 2],
+) -> Option<usize> {
     let sn = norm(step);
     let mut best: Option<(usize, f64)> = None;
-    for (k, c) in cands.iter().enumerate() {
+    for k in buckets.around(pred, radius) {
         if used[k] {
             continue;
         }
+        let c = &cands[k];
         let d = norm(sub(c.p, pred));
         if d > radius {
             continue;
@@ -477,7 +529,7 @@ fn nearest(cands: &[Cand], used: &[bool], pred: [f64; 2], radius: f64, step: [f6
         if along < 30f64.to_radians().cos() {
             continue;
         }
-        if best.is_none_or(|(_, bd)| d < bd) {
+        if best.is_none_or(|(bk, bd)| d < bd || (d == bd && k < bk)) {
             best = Some((k, d));
         }
     }
@@ -490,6 +542,7 @@ fn build_grid(cands: &[Cand], cols: usize, rows: usize, raw: &Plane) -> Option<G
     let mut order: Vec<usize> = (0..cands.len()).collect();
     order.sort_by(|&a, &b| cands[b].response.total_cmp(&cands[a].response).then(a.cmp(&b)));
     let mut tried_in_grid = vec![false; cands.len()];
+    let buckets = Buckets::new(cands, raw.w, raw.h);
     let mut attempts = 0;
     for &seed in &order {
         if tried_in_grid[seed] {
@@ -499,7 +552,7 @@ fn build_grid(cands: &[Cand], cols: usize, rows: usize, raw: &Plane) -> Option<G
         if attempts > 30 {
             break;
         }
-        let Some(nodes) = grow(cands, seed, max_dim) else { continue };
+        let Some(nodes) = grow(cands, &buckets, seed, max_dim) else { continue };
         for &k in nodes.values() {
             tried_in_grid[k] = true;
         }
@@ -512,7 +565,7 @@ fn build_grid(cands: &[Cand], cols: usize, rows: usize, raw: &Plane) -> Option<G
 
 type Nodes = std::collections::BTreeMap<(i32, i32), usize>;
 
-fn grow(cands: &[Cand], seed: usize, max_dim: i32) -> Option<Nodes> {
+fn grow(cands: &[Cand], buckets: &Buckets, seed: usize, max_dim: i32) -> Option<Nodes> {
     let mut used = vec![false; cands.len()];
     let mut nodes = Nodes::new();
     nodes.insert((0, 0), seed);
@@ -563,46 +616,47 @@ fn grow(cands: &[Cand], seed: usize, max_dim: i32) -> Option<Nodes> {
             }
         }
     }
-    // grow by prediction until nothing changes
-    loop {
-        let mut added = false;
-        let keys: Vec<(i32, i32)> = nodes.keys().copied().collect();
-        for (i, j) in keys {
-            let p = cands[nodes[&(i, j)]].p;
-            for (di, dj) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
-                let t = (i + di, j + dj);
-                if nodes.contains_key(&t) {
-                    continue;
+    // grow by prediction: a FIFO of nodes whose empty neighbour slots may now be predictable
+    let mut queue: std::collections::VecDeque<(i32, i32)> = nodes.keys().copied().collect();
+    let mut b = bounds(&nodes);
+    while let Some((i, j)) = queue.pop_front() {
+        let Some(&kn) = nodes.get(&(i, j)) else { continue };
+        let p = cands[kn].p;
+        for (di, dj) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+            let t = (i + di, j + dj);
+            if nodes.contains_key(&t) {
+                continue;
+            }
+            let step = if let Some(&ko) = nodes.get(&(i - di, j - dj)) {
+                Some(sub(p, cands[ko].p))
+            } else {
+                let (pi, pj) = (dj, di); // perpendicular offset
+                [(pi, pj), (-pi, -pj)].iter().find_map(|&(oi, oj)| {
+                    let a = nodes.get(&(i + oi, j + oj))?;
+                    let b = nodes.get(&(i + oi + di, j + oj + dj))?;
+                    Some(sub(cands[*b].p, cands[*a].p))
+                })
+            };
+            let Some(step) = step else { continue };
+            let sn = norm(step);
+            if sn < 3.0 {
+                continue;
+            }
+            let pred = add(p, step);
+            if let Some(k) = nearest(cands, buckets, &used, pred, 0.35 * sn, step) {
+                nodes.insert(t, k);
+                used[k] = true;
+                b = (b.0.min(t.0), b.1.max(t.0), b.2.min(t.1), b.3.max(t.1));
+                if b.1 - b.0 + 1 > max_dim + 2 || b.3 - b.2 + 1 > max_dim + 2 {
+                    return None; // far larger than the pattern: not this board
                 }
-                let step = if let Some(&ko) = nodes.get(&(i - di, j - dj)) {
-                    Some(sub(p, cands[ko].p))
-                } else {
-                    let (pi, pj) = (dj, di); // perpendicular offset
-                    [(pi, pj), (-pi, -pj)].iter().find_map(|&(oi, oj)| {
-                        let a = nodes.get(&(i + oi, j + oj))?;
-                        let b = nodes.get(&(i + oi + di, j + oj + dj))?;
-                        Some(sub(cands[*b].p, cands[*a].p))
-                    })
-                };
-                let Some(step) = step else { continue };
-                let sn = norm(step);
-                if sn < 3.0 {
-                    continue;
-                }
-                let pred = add(p, step);
-                if let Some(k) = nearest(cands, &used, pred, 0.35 * sn, step) {
-                    nodes.insert(t, k);
-                    used[k] = true;
-                    added = true;
+                queue.push_back(t);
+                for (ei, ej) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+                    if nodes.contains_key(&(t.0 + ei, t.1 + ej)) {
+                        queue.push_back((t.0 + ei, t.1 + ej));
+                    }
                 }
             }
-        }
-        let (imin, imax, jmin, jmax) = bounds(&nodes);
-        if imax - imin + 1 > max_dim + 2 || jmax - jmin + 1 > max_dim + 2 {
-            return None; // far larger than the pattern: not this board
-        }
-        if !added {
-            break;
         }
     }
     Some(nodes)
@@ -754,7 +808,9 @@ fn order_opencv(grid: &Grid, img: &Plane, cols: usize, rows: usize) -> Vec<[f64;
     let m_other = if ni >= 3 { cell_mean(grid, img, 1, 0) } else { cell_mean(grid, img, 0, 1) };
     let cell00_dark = m00 < m_other;
     let colours_decide = (cols % 2) != (rows % 2) || cols == rows;
-    let mut best: Option<((bool, bool, f64, f64), Vec<[f64; 2]>)> = None;
+    // (black start, first row above the last, −x0, −y0): larger is preferred
+    type Key = (bool, bool, f64, f64);
+    let mut best: Option<(Key, Vec<[f64; 2]>)> = None;
     for along_i in [true, false] {
         let (n_row, n_rows) = if along_i { (ni, nj) } else { (nj, ni) };
         if n_row != cols || n_rows != rows {
@@ -798,13 +854,25 @@ fn refine_corner_plane(img: &Plane, start: [f64; 2], half: usize, max_iterations
     let h = half as isize;
     let inv_h2 = 1.0 / (half * half) as f64;
     let mut c = start;
+    // the window around c, one pixel wider on each side for the central differences; all its
+    // samples share c's fractional offset (as OpenCV's getRectSubPix)
+    let n = 2 * half + 3;
+    let mut patch = vec![0f64; n * n];
     for _ in 0..max_iterations.max(1) {
+        for (r, row) in patch.chunks_mut(n).enumerate() {
+            let y = c[1] + r as f64 - (h + 1) as f64;
+            for (q, v) in row.iter_mut().enumerate() {
+                *v = img.sample(c[0] + q as f64 - (h + 1) as f64, y);
+            }
+        }
         let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for dy in -h..=h {
+            let r = (dy + h + 1) as usize;
             for dx in -h..=h {
+                let q = (dx + h + 1) as usize;
                 let (qx, qy) = (c[0] + dx as f64, c[1] + dy as f64);
-                let gx = 0.5 * (img.sample(qx + 1.0, qy) - img.sample(qx - 1.0, qy));
-                let gy = 0.5 * (img.sample(qx, qy + 1.0) - img.sample(qx, qy - 1.0));
+                let gx = 0.5 * (patch[r * n + q + 1] - patch[r * n + q - 1]);
+                let gy = 0.5 * (patch[(r + 1) * n + q] - patch[(r - 1) * n + q]);
                 let w = (-((dx * dx + dy * dy) as f64) * inv_h2).exp();
                 let (gxx, gxy, gyy) = (w * gx * gx, w * gx * gy, w * gy * gy);
                 a11 += gxx;

@@ -1,6 +1,7 @@
 //! Calibration behaviour: OpenCV-like flags, bad input, degenerate views, outlier flagging,
 //! determinism. Views are exact projections through the paper's Table 2 camera with the poses of
 //! the synthetic fixture (tests/data/chessboard/synthetic_table2.json).
+#![allow(clippy::expect_used, clippy::unwrap_used)]
 
 mod chessboard_common;
 use chessboard_common::*;

@@ -1,6 +1,7 @@
 //! Calibration against OpenCV's `calibrateCameraExtended` (fixtures: tools/fixtures/calibration.py
 //! → tests/data/chessboard/), and truth recovery on synthetic sets rendered through known cameras
 //! (among them the paper's Table 2 camera).
+#![allow(clippy::expect_used, clippy::unwrap_used)]
 
 mod chessboard_common;
 use chessboard_common::*;

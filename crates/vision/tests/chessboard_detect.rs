@@ -1,6 +1,7 @@
 //! Chessboard detection: OpenCV's sample photos, synthetic boards with known truth, the
 //! Udacity photos (partly visible boards), image degradations, rotations and bad input.
 //! Fixtures: tools/fixtures/calibration.py → tests/data/chessboard/.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
 
 mod chessboard_common;
 use chessboard_common::*;

@@ -1,4 +1,5 @@
 //! Helpers shared by the chessboard and calibration tests: fixture paths and image loading.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
 #![allow(dead_code)]
 
 use std::path::PathBuf;
