@@ -409,7 +409,7 @@ impl<'d> ArucoDetector<'d> {
                 &mut self.labels,
                 w + 2,
                 h + 2,
-                rules.max_points + 1,
+                rules.max_points.saturating_add(1),
                 &mut self.points,
                 |pts, truncated| {
                     if truncated || pts.len() < rules.min_points {

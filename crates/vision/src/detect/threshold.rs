@@ -95,7 +95,8 @@ pub fn threshold_padded(img: &GrayImage, integral: &Integral, window: usize, c: 
         let bot = &integral.sum[y1 * stride..(y1 + 1) * stride];
         // foreground iff round(sum / area) >= src + c, i.e. 2·sum + area >= 2·(src + c)·area
         // (round half up, as OpenCV's saturate_cast for positive means).
-        let mut px = |x: usize, x0: usize, x1: usize| {
+        // a pixel whose box is clipped by the image edge
+        let px = |dst: &mut [u8], x: usize, x0: usize, x1: usize| {
             let s = bot[x1].wrapping_sub(top[x1]).wrapping_sub(bot[x0]).wrapping_add(top[x0]);
             let area = rows * (x1 - x0) as u32;
             let lhs = 2 * s as i64 + area as i64;
@@ -105,7 +106,7 @@ pub fn threshold_padded(img: &GrayImage, integral: &Integral, window: usize, c: 
         let left_end = r.min(w);
         let right_start = w.saturating_sub(r + 1).max(left_end);
         for x in 0..left_end {
-            px(x, 0, (x + r + 1).min(w));
+            px(dst, x, 0, (x + r + 1).min(w));
         }
         // interior: full-width box, constant area; integer arithmetic in i32 is exact here
         // (2·23²·255 + 23² < 2³¹).
@@ -125,15 +126,8 @@ pub fn threshold_padded(img: &GrayImage, integral: &Integral, window: usize, c: 
                 *d = (2 * s + lhs_off >= area2 * v as i32) as u8;
             }
         }
-        let mut px = |x: usize, x0: usize, x1: usize| {
-            let s = bot[x1].wrapping_sub(top[x1]).wrapping_sub(bot[x0]).wrapping_add(top[x0]);
-            let area = rows * (x1 - x0) as u32;
-            let lhs = 2 * s as i64 + area as i64;
-            let rhs = 2 * (src[x] as i64 + c as i64) * area as i64;
-            dst[x] = (lhs >= rhs) as u8;
-        };
         for x in right_start..w {
-            px(x, x.saturating_sub(r), (x + r + 1).min(w));
+            px(dst, x, x.saturating_sub(r), (x + r + 1).min(w));
         }
     }
 }
