@@ -37,3 +37,35 @@ fn opencv_agrees_with_the_renderer() {
     println!("{stdout}");
     assert!(run.status.success(), "render check failed (frames and summary.json in {}):\n{stdout}", out.display());
 }
+
+/// Bad input to `sim snapshot` is refused with a message naming the problem, and no file is written.
+#[test]
+fn snapshot_refuses_bad_input() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("snapshot_bad_input");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("never.png");
+    let _ = std::fs::remove_file(&out);
+    let fov = dir.join("fov.toml");
+    std::fs::write(&fov, "[camera]\nhfov_deg = 180.0\n").unwrap();
+    let unknown = dir.join("unknown.toml");
+    std::fs::write(&unknown, "[camera]\nfocal = 3.0\n").unwrap();
+    let missing = dir.join("missing.yaml");
+    let cases: [(&[&str], &str); 5] = [
+        (&["--pose", "0,0,-5,0,0"], "6 comma-separated"),
+        (&["--pose", "0,0,nan,0,0,0"], "not finite"),
+        (&["--pose", "0,0,-5,0,0,0", "--config", fov.to_str().unwrap()], "field of view"),
+        (&["--pose", "0,0,-5,0,0,0", "--config", unknown.to_str().unwrap()], "focal"),
+        (&["--pose", "0,0,-5,0,0,0", "--camera", missing.to_str().unwrap()], "missing.yaml"),
+    ];
+    for (args, needle) in cases {
+        let run = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+            .args(["sim", "snapshot", "-o", out.to_str().unwrap()])
+            .args(args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{args:?} should fail");
+        assert!(stderr.contains(needle), "{args:?}: message {stderr:?} should mention {needle:?}");
+        assert!(!out.exists(), "{args:?} wrote an image");
+    }
+}
