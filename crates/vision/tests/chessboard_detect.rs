@@ -261,3 +261,23 @@ fn deterministic() {
     let b = find_chessboard(&img, 9, 6).expect("valid");
     assert_eq!(a, b);
 }
+
+/// OpenCV's corner order on boards of every parity (odd×odd 7×5 with black corner squares, even×even
+/// 8×6, odd×even 9×6 / 6×9 / 5×4 with black or white corner squares), rotated in the image plane:
+/// the same corners in the same order (0.05 px: flat synthetic boards, same refinement criterion).
+/// Not covered: odd×odd boards with white corner squares, where OpenCV's start depends on its quad
+/// order (documented in the module).
+#[test]
+fn order_matches_opencv_on_boards_of_every_parity() {
+    let fx = json("opencv_order.json");
+    for case in fx.as_array().expect("cases") {
+        let name = case["image"].as_str().expect("image");
+        let cols = case["cols"].as_u64().expect("cols") as usize;
+        let rows = case["rows"].as_u64().expect("rows") as usize;
+        let cv = points(&case["corners"]);
+        let ours =
+            find_chessboard(&load(name), cols, rows).expect("valid").unwrap_or_else(|| panic!("{name}: not found"));
+        let d = max_dist(&ours, &cv);
+        assert!(d < 0.05, "{name}: {d} px from OpenCV (first corner ours {:?}, OpenCV {:?})", ours[0], cv[0]);
+    }
+}
