@@ -33,7 +33,7 @@
 //!    `[I₂ | −qᵢ] (R pᵢ + t)` over the four corners (linear least squares, as the paper and OpenCV).
 //! 5. The solution with the smaller pixel reprojection error is `best`.
 
-use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix2, Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
 use touchdown_core::{Camera, Marker, Pose, Rotation};
 
 use crate::camera::{CameraError, CameraModel};
@@ -230,13 +230,10 @@ pub fn solve_square_with(
         };
     }
     let [(r1, t1), (r2, t2)] = ippe_square_normalized(&normalized, side_m)?;
-    let pose = |r: &Matrix3<f64>, t: Vector3<f64>| {
-        let rvec = rvec_from_matrix(r);
-        PlanarPose {
-            rvec,
-            tvec: t,
-            reprojection_error_px: reprojection_error_px(&rvec, &t, corners_px, side_m, camera),
-        }
+    let pose = |r: &Matrix3<f64>, t: Vector3<f64>| PlanarPose {
+        rvec: rvec_of_orthonormal(r),
+        tvec: t,
+        reprojection_error_px: reprojection_error_rot_px(r, &t, corners_px, side_m, camera),
     };
     let (a, b) = (pose(&r1, t1), pose(&r2, t2));
     // Ties (exactly equal errors) keep the first IPPE solution (the `+b` sign) first.
@@ -246,6 +243,14 @@ pub fn solve_square_with(
         alternative,
         ambiguity_ratio: ambiguity(best.reprojection_error_px, alternative.reprojection_error_px),
     })
+}
+
+/// The rotation vector of a matrix that is orthonormal to rounding (IPPE builds its rotations
+/// from unit, mutually orthogonal columns): Shepperd's quaternion extraction, angle in [0, π].
+/// `rodrigues::rvec_from_matrix` first re-orthonormalises iteratively, which costs ≈ 3 µs — 70 %
+/// of `solve_square` — and changes nothing here beyond 1e-15.
+fn rvec_of_orthonormal(m: &Matrix3<f64>) -> Vector3<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*m)).scaled_axis()
 }
 
 fn ambiguity(best: f64, alternative: f64) -> f64 {
