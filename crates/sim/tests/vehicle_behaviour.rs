@@ -5,11 +5,11 @@
 //! flight stack and the dynamics; the hover test runs with the default GPS/baro/attitude errors and
 //! wind; the spin tests use the default errors too.
 
-use nalgebra::{Rotation2, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 use touchdown_core::euler::wrap_pi;
 use touchdown_core::messages::{FlightMode, GotoSetpoint, LandedState};
 use touchdown_core::seams::{Autopilot, AutopilotError};
-use touchdown_sim::vehicle::{NavErrorConfig, SimVehicle, VehicleConfig, WindConfig};
+use touchdown_sim::vehicle::{NavErrorConfig, SimVehicle, VehicleConfig, WindConfig, biased_sighting_ne};
 
 /// Sample period of the measurements (s).
 const DT: f64 = 0.01;
@@ -283,7 +283,6 @@ fn pursue(beta_deg: f64, radial_m: f64, seed: u64) -> (f64, f64, f64, f64, Vec<V
     let mut v = airborne(VehicleConfig::default(), seed, 20.0);
     v.goto_ned(&Vector3::new(10.0, 10.0, -20.0), None).expect("goto");
     v.step(20.0);
-    let rot = Rotation2::new(beta_deg.to_radians());
     let start = v.truth().p_ned_m.xy();
     let mut prev = start;
     let mut path = 0.0;
@@ -292,9 +291,13 @@ fn pursue(beta_deg: f64, radial_m: f64, seed: u64) -> (f64, f64, f64, f64, Vec<V
     let mut r_n = 0;
     let mut traj = vec![start];
     for k in 0..120 {
-        let rel = -v.truth().p_ned_m.xy();
-        let seen = rot * rel + rel.normalize() * radial_m;
-        let target = v.estimate().p_ned_m.xy() + seen;
+        let target = biased_sighting_ne(
+            &v.estimate().p_ned_m.xy(),
+            &v.truth().p_ned_m.xy(),
+            &Vector2::zeros(),
+            beta_deg.to_radians(),
+            radial_m,
+        );
         v.goto_ned(&Vector3::new(target.x, target.y, -20.0), None).expect("goto");
         for _ in 0..10 {
             v.step(0.1);

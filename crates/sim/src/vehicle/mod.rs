@@ -360,6 +360,26 @@ impl SimVehicle {
     }
 }
 
+/// Where a biased vision system would put a point seen from the vehicle (NE, m): the true vector
+/// from the vehicle to `point_ne_m` rotated by `bearing_bias_rad` about the vehicle (the paper's
+/// β_θ) and lengthened by `radial_bias_m` (β_r), added to the autopilot's estimated position.
+/// Re-issuing gotos to this every second is the recipe of the inter-waypoint spin effect.
+pub fn biased_sighting_ne(
+    est_ne_m: &nalgebra::Vector2<f64>,
+    true_ne_m: &nalgebra::Vector2<f64>,
+    point_ne_m: &nalgebra::Vector2<f64>,
+    bearing_bias_rad: f64,
+    radial_bias_m: f64,
+) -> nalgebra::Vector2<f64> {
+    let rel = point_ne_m - true_ne_m;
+    let seen = if rel.norm() > 1e-9 {
+        nalgebra::Rotation2::new(bearing_bias_rad) * rel + rel.normalize() * radial_bias_m
+    } else {
+        rel
+    };
+    est_ne_m + seen
+}
+
 impl Autopilot for SimVehicle {
     /// The estimate `latency_s` old (the newest sample not younger than that).
     fn nav(&mut self) -> Result<NavState, AutopilotError> {

@@ -23,11 +23,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, anyhow, bail};
-use nalgebra::{Rotation2, Vector3};
+use nalgebra::Vector3;
 use serde::Serialize;
 use touchdown_core::messages::FlightMode;
 use touchdown_core::seams::Autopilot;
-use touchdown_sim::vehicle::{SimVehicle, VehicleConfig};
+use touchdown_sim::vehicle::{SimVehicle, VehicleConfig, biased_sighting_ne};
 
 use crate::flightlog::{FlightLog, FlightSample, Value};
 use crate::plot::{Figure, time_series, trajectory_ne};
@@ -402,13 +402,16 @@ fn fly_step(f: &mut Flight, i: usize, step: &Step) -> Result<String> {
             Ok("done".into())
         }
         Step::Retarget { ned_m, bias_deg, radial_m, period_s, duration_s } => {
-            let rot = Rotation2::new(bias_deg.to_radians());
             let point = Vector3::new(ned_m[0], ned_m[1], ned_m[2]);
             let t_end = f.v.time_s() + duration_s;
             while f.v.time_s() < t_end - 1e-9 {
-                let rel = (point - f.v.truth().p_ned_m).xy();
-                let seen = if rel.norm() > 1e-9 { rot * rel + rel.normalize() * *radial_m } else { rel };
-                let est = f.v.estimate().p_ned_m.xy() + seen;
+                let est = biased_sighting_ne(
+                    &f.v.estimate().p_ned_m.xy(),
+                    &f.v.truth().p_ned_m.xy(),
+                    &point.xy(),
+                    bias_deg.to_radians(),
+                    *radial_m,
+                );
                 f.v.goto_ned(&Vector3::new(est.x, est.y, point.z), None).map_err(ctx)?;
                 let t = (f.v.time_s() + period_s).min(t_end);
                 f.advance_to(t)?;
