@@ -14,15 +14,20 @@
 //! 3. Grid growing: from a seed corner, neighbours are searched along its edge directions, then the
 //!    grid grows by linear prediction (`2·p − p_opposite`, or a parallel step of a neighbouring row)
 //!    and nearest-candidate matching within 0.35 of the local step; a match must have one edge
-//!    direction along the step. The grid must be exactly `cols × rows` (either way round), the dark
-//!    sectors must alternate from corner to corner, and one step beyond each border row/column must be
-//!    inside the image and hold no further X-junction (otherwise the board is larger than the pattern
-//!    or cut by the image border: **rejected, not guessed**).
+//!    direction along the step. A fully populated `cols × rows` window of the grown grid (either
+//!    way round) is kept if the grid does not fold, the dark sectors alternate from corner to corner,
+//!    half a step beyond every border corner is inside the image (every border square at least half
+//!    visible) and one step beyond any border holds X-junctions for at most half of its corners
+//!    (more means the board is larger than the pattern). Boards cut by the image border or larger
+//!    than the pattern are **rejected, not guessed**.
 //! 4. Sub-pixel refinement of every corner ([`refine_corner`]): the gradient-orthogonality
 //!    (Förstner) estimate — for every pixel q of a window around the corner c, the image gradient
 //!    g(q) is orthogonal to q − c — solved in weighted least squares, iterated to convergence, on the
 //!    original (unsmoothed) image with bilinear interpolation. This is the criterion OpenCV's
 //!    `cornerSubPix` solves, so both converge to the same point (the fixture test checks < 0.1 px).
+//!    The window half size is [`ChessboardParams::refine_half_window_px`] (5, as `winSize (5, 5)`),
+//!    reduced to half the distance to the nearest neighbouring corner for small squares, so the
+//!    window never reaches the next corner.
 //!
 //! Several scales are tried in turn (small σ first), so that heavy blur or very large squares are
 //! handled.
@@ -443,7 +448,7 @@ fn ring_test(
     Some((e, [mid.cos(), mid.sin()]))
 }
 
-/// A grid of candidate indices; `nodes[(i, j)]` with i along the first axis, j along the second.
+/// A complete grid of corner positions, `ni` along the first axis and `nj` along the second.
 struct Grid {
     ni: usize,
     nj: usize,
@@ -805,7 +810,15 @@ fn order_opencv(grid: &Grid, img: &Plane, cols: usize, rows: usize) -> Vec<[f64;
     let (ni, nj) = (grid.ni, grid.nj);
     // is grid cell (0,0) dark? Compare with a neighbouring cell, which has the other colour.
     let m00 = cell_mean(grid, img, 0, 0);
-    let m_other = if ni >= 3 { cell_mean(grid, img, 1, 0) } else { cell_mean(grid, img, 0, 1) };
+    let m_other = if ni >= 3 {
+        cell_mean(grid, img, 1, 0)
+    } else if nj >= 3 {
+        cell_mean(grid, img, 0, 1)
+    } else {
+        // a 2×2 pattern has a single inner cell: compare it with the grey at the four corners
+        // (each on a dark/bright junction, so at mid-grey)
+        (0..4).map(|k| grid.p[k]).map(|p| img.sample(p[0], p[1])).sum::<f64>() / 4.0
+    };
     let cell00_dark = m00 < m_other;
     let colours_decide = (cols % 2) != (rows % 2) || cols == rows;
     // (black start, first row above the last, −x0, −y0): larger is preferred

@@ -242,6 +242,10 @@ fn wrong_pattern_or_no_board_is_not_found() {
     assert!(find_chessboard(&img, 10, 6).expect("valid").is_none());
     assert!(find_chessboard(&img, 6, 9).expect("valid").is_some(), "6×9 is the same board, other order");
     assert!(find_chessboard(&GrayImage::new(640, 480, 128), 9, 6).expect("valid").is_none());
+    // tiny patterns are sub-grids of this board: rejected (and no panic on 2-wide grids)
+    for (c, r) in [(2, 2), (3, 2), (2, 3)] {
+        assert!(find_chessboard(&img, c, r).expect("valid").is_none(), "{c}×{r}");
+    }
     let noise = add_noise(&GrayImage::new(320, 240, 128), 40.0, 3);
     assert!(find_chessboard(&noise, 9, 6).expect("valid").is_none());
 }
