@@ -406,6 +406,20 @@ fn translation_least_squares(
 /// parameter norm (1e-15 + ‖x‖) ends the iteration (relative 1e-14: the last digits of f64).
 pub const REFINE_STEP_TOLERANCE: f64 = 1e-14;
 
+/// Stopping rule of [`refine`]: an accepted step that lowers the cost (sum of squared pixel
+/// residuals) by less than this fraction ends the iteration.
+/// 1e-12: LM on these problems converges linearly with a ratio ≈ 1e-2 per step, so when a step
+/// gains less than 1e-12 of the cost the remaining gap is ≈ 1e-16 of it.
+pub const REFINE_COST_TOLERANCE: f64 = 1e-12;
+
+/// Stopping rule of [`refine`]: this many consecutive rejected steps (damping ×10 each, so
+/// ×10⁶ in all) mean no step improves the error: the pose is a minimum to rounding.
+pub const REFINE_MAX_REJECTIONS: usize = 6;
+
+/// Stopping rule of [`refine`]: the iteration ends when `‖Jᵀr‖ ≤ REFINE_GRADIENT_TOLERANCE · ‖J‖ ‖r‖`
+/// (J the 8×6 pixel Jacobian, r the residuals): the pose is a minimum to rounding.
+pub const REFINE_GRADIENT_TOLERANCE: f64 = 1e-12;
+
 /// Residuals (observed − projected order: projected − observed, px) and their 8×6 Jacobian.
 fn residuals(
     x: &SVector<f64, 6>,
@@ -430,10 +444,11 @@ fn residuals(
 /// corners through the distorted camera (as `cv2.solvePnPRefineLM`), for at most `iterations`
 /// accepted-or-rejected steps. Parameters are (rvec, tvec) with the camera model's analytic
 /// Jacobians; damping is Marquardt's (`JᵀJ + λ diag(JᵀJ)`), λ starting at 1e-3, ÷10 on success,
-/// ×10 on failure. It stops early when a step is negligible ([`REFINE_STEP_TOLERANCE`]) or no
-/// damping improves the error. The error never increases; `iterations = 0` returns the input
-/// pose with its error recomputed. An output rvec whose angle left [0, π] is mapped back into it
-/// (same rotation).
+/// ×10 on failure. It stops early at a minimum ([`REFINE_GRADIENT_TOLERANCE`]), when a step is
+/// negligible ([`REFINE_STEP_TOLERANCE`]), the cost no longer decreases
+/// ([`REFINE_COST_TOLERANCE`]) or no damping improves the error ([`REFINE_MAX_REJECTIONS`]). The
+/// error never increases; `iterations = 0` returns the input pose with its error recomputed. An
+/// output rvec whose angle left [0, π] is mapped back into it (same rotation).
 pub fn refine(
     pose: &PlanarPose,
     corners_px: &[[f64; 2]; 4],
@@ -450,10 +465,16 @@ pub fn refine(
     let (mut r, mut j) = residuals(&x, &object, corners_px, camera).ok_or(PoseError::BehindCamera)?;
     let mut cost = r.norm_squared();
     let mut lambda = 1e-3;
+    let mut rejections = 0;
     let mut it = 0;
     'outer: while it < iterations {
         let jtj = j.transpose() * j;
         let g = j.transpose() * r;
+        // first-order optimality: the gradient Jᵀr vanishes relative to ‖J‖·‖r‖ (rounding level
+        // of the 8 residuals), or the corners are fitted exactly
+        if cost == 0.0 || g.norm() <= REFINE_GRADIENT_TOLERANCE * j.norm() * r.norm() {
+            break;
+        }
         loop {
             if it >= iterations {
                 break 'outer;
@@ -476,16 +497,24 @@ pub fn refine(
                 .filter(|(nc, _, _)| *nc < cost);
             match better {
                 Some((nc, nr, nj)) => {
-                    let negligible = step.norm() <= REFINE_STEP_TOLERANCE * (1e-15 + x.norm());
+                    // converged: a negligible step, or a cost decrease at the rounding level of the
+                    // cost itself (≈ 8 residuals of ≈ 1 px, relative 1e-15)
+                    let negligible = step.norm() <= REFINE_STEP_TOLERANCE * (1e-15 + x.norm())
+                        || cost - nc <= REFINE_COST_TOLERANCE * cost;
                     (x, r, j, cost) = (candidate, nr, nj, nc);
                     lambda = (lambda / 10.0).max(1e-15);
+                    rejections = 0;
                     if negligible {
                         break 'outer;
                     }
                     break;
                 }
                 None => {
-                    if step.norm() <= REFINE_STEP_TOLERANCE * (1e-15 + x.norm()) || lambda > 1e15 {
+                    rejections += 1;
+                    if rejections >= REFINE_MAX_REJECTIONS
+                        || step.norm() <= REFINE_STEP_TOLERANCE * (1e-15 + x.norm())
+                        || lambda > 1e15
+                    {
                         break 'outer; // converged: no damping improves the error
                     }
                     lambda *= 10.0;
