@@ -424,3 +424,19 @@ fn invalid_config_names_the_field() {
     let e = SimVehicle::new(cfg, 1).expect_err("100 Hz physics");
     assert!(e.to_string().contains("physics_rate_hz"), "{e}");
 }
+
+#[test]
+fn geodetic_goto_amsl_reaches_the_local_target() {
+    // DO_REPOSITION takes latitude/longitude and an AMSL altitude (home altitude − D here)
+    let mut v = airborne(ideal_config(), 6, 10.0);
+    let want = Vector3::new(8.0, -6.0, -15.0);
+    let position = v.local_ned().geodetic_from_ned(&want).expect("geodetic");
+    v.goto(&GotoSetpoint { position, yaw_rad: Some(0.3) }).expect("goto");
+    v.step(20.0);
+    let t = v.truth();
+    // perfect estimate, no wind: only the geodesy round trip (≪ 1 mm) and the settling residual
+    assert!((t.p_ned_m - want).norm() < 0.05, "{:?}", t.p_ned_m);
+    let nav = v.nav().expect("nav");
+    assert!((nav.relative_alt_m() - 15.0).abs() < 0.05, "relative altitude {}", nav.relative_alt_m());
+    assert!((nav.attitude.yaw_rad - 0.3).abs() < 0.02, "yaw {}", nav.attitude.yaw_rad);
+}
