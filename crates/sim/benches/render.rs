@@ -5,7 +5,8 @@
 //!
 //! Measured in *thread CPU time* (`/proc/thread-self/schedstat`, nanoseconds the thread ran), on
 //! a one-thread rayon pool: the shared 2-core machine this project is built on runs at load 10+,
-//! where wall time measures the scheduler, not the renderer. The 2-thread group is wall time.
+//! where wall time measures the scheduler, not the renderer.
+#![allow(clippy::expect_used)] // set-up failures of a benchmark are programming errors
 
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};

@@ -312,6 +312,7 @@ fn check_invertible(m: &CameraModel) -> Result<(), CameraConfigError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

@@ -1,5 +1,6 @@
 //! Renderer contracts: geometry of edges, agreement of the adaptive and the brute-force
 //! supersampling, determinism across thread counts, special poses.
+#![allow(clippy::unwrap_used)]
 
 use nalgebra::Vector3;
 use touchdown_core::euler::EulerZyx;
@@ -71,7 +72,7 @@ fn square_edges_are_where_the_geometry_says() {
         let mut r = Renderer::new(&scene, &cam).unwrap();
         let pc = ned_from_camera(&cam, &pose);
         // corners of the square in NED (local x = East at yaw 0)
-        let (s, c) = (yaw as f64).to_radians().sin_cos();
+        let (s, c) = yaw.to_radians().sin_cos();
         let (ex, ey) = ((-s, c), (c, s));
         let h = side / 2.0;
         let corners: Vec<[f64; 2]> = [(-h, h), (h, h), (h, -h), (-h, -h)]
@@ -252,4 +253,33 @@ fn motion_blur_averages_the_exposure() {
             .sum()
     };
     assert!(grads(&moved) < grads(&still) * 8 / 10, "blur lowers vertical gradients");
+}
+
+/// The sensor noise has the documented size: shot noise √e plus read noise, through the gamma curve.
+#[test]
+fn noise_matches_the_sensor_model() {
+    let mut cfg = flat_scene();
+    cfg.ground.mean_albedo = 0.2;
+    let scene = Scene::new(&cfg, 0).unwrap();
+    let cam_cfg = SimCameraConfig::default();
+    let cam = SimCamera::new(&cam_cfg).unwrap();
+    let mut r = Renderer::new(&scene, &cam).unwrap();
+    // far from the helipad: the whole frame is uniform ground
+    let pc = ned_from_camera(&cam, &vehicle(100.0, 100.0, -5.0, 0.0, 0.0, 0.0));
+    let mut img = GrayImage::default();
+    r.render(&pc, &mut Rng::new(9), &mut img).unwrap();
+    let n = img.data().len() as f64;
+    let mean = img.data().iter().map(|&v| v as f64).sum::<f64>() / n;
+    let var = img.data().iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n;
+    let v = cam_cfg.exposure_scale * 0.2;
+    let e = v * cam_cfg.full_well_e;
+    let sigma_v = (e + cam_cfg.read_noise_e.powi(2)).sqrt() / cam_cfg.full_well_e;
+    let slope = 255.0 / cam_cfg.gamma * v.powf(1.0 / cam_cfg.gamma - 1.0);
+    // 8-bit quantisation adds a uniform error of variance 1/12 DN²
+    let expected = ((sigma_v * slope).powi(2) + 1.0 / 12.0).sqrt();
+    let measured = var.sqrt();
+    // 307 200 samples: the standard error of σ is ≈ σ/√(2n) ≈ 0.13 %; 3 % allows for the gamma
+    // curve's curvature over ±3σ and the Irwin–Hall tails
+    assert!((measured - expected).abs() < 0.03 * expected, "σ {measured:.4} DN, model {expected:.4} DN");
+    assert!((mean - 255.0 * v.powf(1.0 / cam_cfg.gamma)).abs() < 0.1, "mean {mean}");
 }

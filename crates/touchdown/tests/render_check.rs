@@ -2,6 +2,7 @@
 //! 44 frames through `touchdown sim snapshot` and compares them with OpenCV (cv2.projectPoints for
 //! the truth corners, ArucoDetector with SUBPIX on our frames against an independent OpenCV-made
 //! reference rendering). Skips with a message when the peers venv is absent (CI installs it).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::PathBuf;
 use std::process::Command;

@@ -137,15 +137,15 @@ impl FrameGeometry<'_> {
             };
             if inside_window {
                 let dp = r_p * Vector3::new(ray[0], ray[1], ray[2]);
-                if let Some(prism) = self.scene.prism() {
-                    if let Some((t, face, inside)) = prism.intersect_local([o_p.x, o_p.y, o_p.z], [dp.x, dp.y, dp.z]) {
-                        if inside {
-                            return Hit::Dark;
-                        }
-                        if t < t_ground {
-                            let p = o_p + dp * t;
-                            return Hit::Prism(face, [p.x, p.y, p.z]);
-                        }
+                if let Some((t, face, inside)) =
+                    self.scene.prism().and_then(|p| p.intersect_local([o_p.x, o_p.y, o_p.z], [dp.x, dp.y, dp.z]))
+                {
+                    if inside {
+                        return Hit::Dark;
+                    }
+                    if t < t_ground {
+                        let p = o_p + dp * t;
+                        return Hit::Prism(face, [p.x, p.y, p.z]);
                     }
                 }
             }
@@ -486,8 +486,8 @@ fn texture_lattice(scene: &Scene, corner_hits: &[Hit], w: usize, h: usize, out: 
 #[inline]
 fn interpolate_texture(grid: &[f32], tw: usize, i: usize, j: usize) -> Option<f32> {
     let (i0, j0) = (i / 2, j / 2);
-    let fx = if i % 2 == 0 { 0.25f32 } else { 0.75 };
-    let fy = if j % 2 == 0 { 0.25f32 } else { 0.75 };
+    let fx = if i.is_multiple_of(2) { 0.25f32 } else { 0.75 };
+    let fy = if j.is_multiple_of(2) { 0.25f32 } else { 0.75 };
     if i0 + 1 >= tw {
         return None;
     }
@@ -604,6 +604,7 @@ fn supersample(geo: &FrameGeometry<'_>, r: [&[f64; 3]; 4], c: &[Hit; 4], pattern
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

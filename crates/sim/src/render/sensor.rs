@@ -67,7 +67,7 @@ impl Sensor {
     /// Exposes a radiance image (row-major, `width` wide) into `out`; `seed` drives the noise, one
     /// derived stream per row.
     pub fn expose(&self, radiance: &[f32], width: usize, seed: u64, out: &mut GrayImage) {
-        let height = if width == 0 { 0 } else { radiance.len() / width };
+        let height = radiance.len().checked_div(width).unwrap_or(0);
         out.resize(width, height);
         let noisy = self.is_noisy();
         out.data_mut().par_chunks_mut(width.max(1)).zip(radiance.par_chunks(width.max(1))).enumerate().for_each(
@@ -93,6 +93,7 @@ impl Sensor {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
