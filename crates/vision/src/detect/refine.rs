@@ -25,7 +25,8 @@ pub struct RefineParams {
     pub min_contrast: f64,
     /// Refinement passes (each re-centres the profiles on the previous lines).
     pub passes: usize,
-    /// Largest corner move accepted (px); beyond it the candidate's corner is kept.
+    /// Largest corner move accepted (px), further limited to 1 px + half a cell; beyond it the
+    /// refinement is refused and the contour corners are kept.
     pub max_move_px: f64,
 }
 
@@ -197,9 +198,13 @@ pub fn refine_corners(
         cur = next;
         range = (0.5 * a).max(1.0);
     }
+    // contour corners are within about a pixel of the true ones (plus what blur shifts), so a
+    // larger move means an edge was mislocated; small markers get a tighter bound (half a cell
+    // plus a pixel)
+    let max_move = p.max_move_px.min(1.0 + 0.5 * cell_px);
     for i in 0..4 {
         let (dx, dy) = (cur[i][0] - corners[i][0], cur[i][1] - corners[i][1]);
-        if !(dx * dx + dy * dy <= p.max_move_px * p.max_move_px) {
+        if !(dx * dx + dy * dy <= max_move * max_move) {
             return None;
         }
     }
