@@ -1,0 +1,200 @@
+#!/usr/bin/env python3
+"""Side-by-side ArUco benchmark: touchdown vs OpenCV ArucoDetector on the same files, one run.
+
+Reads the dataset written by make_dataset.py (index.json with exact corners), runs
+  - touchdown:  `touchdown detect --json --dict D [--refine subpix|none] FILES...` (per dictionary group;
+                 elapsed_ms is measured inside the process on the decoded image: detection only);
+  - OpenCV 5.x: cv2.aruco.ArucoDetector.detectMarkers with cv2.setNumThreads(1), CORNER_REFINE_NONE
+                 (default) and CORNER_REFINE_SUBPIX; timed with perf_counter around detectMarkers only,
+on every frame, then writes the "## ArUco detection" section of bench/RESULTS.md (other sections are
+kept) and the raw figures to bench/aruco/results.json.
+
+A ground-truth marker is found when a detection with its id has all four corners within
+max(2 px, 10 % of the side) of the truth; any other detection is a false positive.
+
+Rerun:  .peers-venv/bin/python bench/aruco/run_bench.py [--data out/aruco_bench] [--touchdown target/release/touchdown]
+(build first: cargo build --release -p touchdown)
+"""
+import argparse
+import collections
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from common import BUCKETS, DICTS, H, W  # noqa: E402
+
+
+
+def run_opencv(frames, data, refine):
+    cv2.setNumThreads(1)
+    out = {}
+    dets = {}
+    for name, code in DICTS.items():
+        p = cv2.aruco.DetectorParameters()
+        p.cornerRefinementMethod = refine
+        dets[name] = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(code), p)
+    for fr in frames:
+        img = cv2.imread(os.path.join(data, fr["file"]), cv2.IMREAD_GRAYSCALE)
+        det = dets[fr["dict"]]
+        det.detectMarkers(img)  # warm-up of this frame's allocations, as touchdown's detector reuses buffers
+        t0 = time.perf_counter()
+        corners, ids, _ = det.detectMarkers(img)
+        dt = (time.perf_counter() - t0) * 1e3
+        ms = [] if ids is None else [{"id": int(i), "corners": c[0].astype(float).tolist()} for c, i in zip(corners, ids.ravel())]
+        out[fr["file"]] = {"markers": ms, "elapsed_ms": dt}
+    return out
+
+
+def run_touchdown(frames, data, exe, refine):
+    out = {}
+    groups = collections.defaultdict(list)
+    for fr in frames:
+        groups[fr["dict"]].append(fr["file"])
+    for d, files in groups.items():
+        paths = [os.path.join(data, f) for f in files]
+        for chunk in range(0, len(paths), 200):
+            res = subprocess.run([exe, "detect", "--json", "--dict", d, "--refine", refine] + paths[chunk:chunk + 200],
+                                 capture_output=True, text=True)
+            if res.returncode != 0:
+                sys.exit(f"touchdown failed: {res.stderr}")
+            for line in res.stdout.splitlines():
+                rec = json.loads(line)
+                out[os.path.basename(rec["image"])] = {"markers": rec["markers"], "elapsed_ms": rec["elapsed_ms"]}
+    return out
+
+
+def bucket_of(side):
+    for lo, hi in BUCKETS:
+        if lo <= side < hi:
+            return f"{lo}-{hi}"
+    return f"{BUCKETS[0][0]}-{BUCKETS[0][1]}" if side < BUCKETS[0][0] else f"{BUCKETS[-1][0]}-{BUCKETS[-1][1]}"
+
+
+def evaluate(frames, res):
+    found = collections.Counter()
+    total = collections.Counter()
+    fp_scene = fp_empty = 0
+    err_all, err_sharp, err_blur = [], [], []
+    err_bucket = collections.defaultdict(list)
+    times = collections.defaultdict(list)
+    for fr in frames:
+        r = res[fr["file"]]
+        times[fr["kind"]].append(r["elapsed_ms"])
+        used = set()
+        for m in fr["markers"]:
+            b = bucket_of(m["side_px"])
+            total[b] += 1
+            g = np.array(m["corners"])
+            tol = max(2.0, 0.1 * m["side_px"])
+            for k, d in enumerate(r["markers"]):
+                if k in used or d["id"] != m["id"]:
+                    continue
+                e = np.linalg.norm(np.array(d["corners"]) - g, axis=1)
+                if e.max() <= tol:
+                    used.add(k)
+                    found[b] += 1
+                    err_all.extend(e.tolist())
+                    err_bucket[b].extend(e.tolist())
+                    (err_sharp if fr["blur_px"] == 0 else err_blur).extend(e.tolist())
+                    break
+        fps = len(r["markers"]) - len(used)
+        if fr["kind"] == "empty":
+            fp_empty += fps
+        else:
+            fp_scene += fps
+    q = lambda v, p: float(np.percentile(v, p)) if len(v) else float("nan")
+    return {
+        "recall": {b: (found[b], total[b]) for b in sorted(total, key=lambda s: int(s.split("-")[0]))},
+        "recall_all": (sum(found.values()), sum(total.values())),
+        "fp_scene": fp_scene,
+        "fp_empty": fp_empty,
+        "err": {k: (q(v, 50), q(v, 95), len(v)) for k, v in [("all", err_all), ("unblurred", err_sharp), ("blurred", err_blur)]},
+        "err_bucket": {b: (q(v, 50), q(v, 95)) for b, v in err_bucket.items()},
+        "time": {k: (q(v, 50), q(v, 95), len(v)) for k, v in times.items()},
+    }
+
+
+def fmt_recall(ev, b):
+    f, t = ev["recall"].get(b, (0, 0))
+    return f"{f / t:.3f} ({f}/{t})" if t else "–"
+
+
+def write_results(path, text):
+    old = open(path).read() if os.path.exists(path) else "# Benchmark results\n\nMeasured on this project's machine; each section is written by the script it names.\n"
+    pat = re.compile(r"^## ArUco detection\n.*?(?=^## |\Z)", re.S | re.M)
+    if pat.search(old):
+        new = pat.sub(lambda _: text, old)
+    else:
+        new = old.rstrip("\n") + "\n\n" + text
+    with open(path, "w") as f:
+        f.write(new)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", default="out/aruco_bench")
+    ap.add_argument("--touchdown", default="target/release/touchdown")
+    ap.add_argument("--results", default="bench/RESULTS.md")
+    ap.add_argument("--json-out", default="bench/aruco/results.json")
+    args = ap.parse_args()
+    idx = json.load(open(os.path.join(args.data, "index.json")))
+    frames = idx["frames"]
+    runs = {
+        "touchdown (edge refinement)": run_touchdown(frames, args.data, args.touchdown, "subpix"),
+        "touchdown (no refinement)": run_touchdown(frames, args.data, args.touchdown, "none"),
+        "OpenCV default (NONE)": run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_NONE),
+        "OpenCV SUBPIX": run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_SUBPIX),
+    }
+    evs = {k: evaluate(frames, v) for k, v in runs.items()}
+    n_scene = sum(f["kind"] == "scene" for f in frames)
+    n_empty = sum(f["kind"] == "empty" for f in frames)
+    n_clean = sum(f["kind"] == "clean" for f in frames)
+    lines = ["## ArUco detection", "",
+             f"Written by `bench/aruco/run_bench.py` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, dataset "
+             f"`bench/aruco/make_dataset.py --seed {idx['seed']}`: {n_scene} cluttered 640×480 scenes with 1–3 markers "
+             f"(5X5_1000 mostly, also 4X4_50, 6X6_250, 7X7_100, APRILTAG_36h11; 12–400 px, tilt ≤ 60°, blur σ ≤ 2 px on two "
+             f"thirds, noise σ ≤ 10, illumination gradients, marker-like distractors), {n_empty} marker-free cluttered "
+             f"frames, {n_clean} clean single-marker frames. OpenCV {cv2.__version__}, `cv2.setNumThreads(1)`; touchdown "
+             f"single-threaded release build. Machine: {platform.machine()}, {os.cpu_count()} cores shared with other "
+             "jobs during the run (timings are noisy; compare columns of the same run). A marker is found when a "
+             "detection with its id has every corner within max(2 px, 10 % of the side) of the truth.", "",
+             "### Recall per marker side (px)", "",
+             "| detector | " + " | ".join(f"{lo}–{hi}" for lo, hi in BUCKETS) + " | all |",
+             "|---|" + "---|" * (len(BUCKETS) + 1)]
+    for k, ev in evs.items():
+        fa, ta = ev["recall_all"]
+        lines.append(f"| {k} | " + " | ".join(fmt_recall(ev, f"{lo}-{hi}") for lo, hi in BUCKETS) + f" | {fa / ta:.3f} ({fa}/{ta}) |")
+    lines += ["", "### False positives, corner error against ground truth (px), time per frame (ms)", "",
+              "| detector | false pos. (scenes / marker-free) | corner err. median / p95, unblurred | blurred | all | time median / p95, scenes | marker-free | clean single marker |",
+              "|---|---|---|---|---|---|---|---|"]
+    for k, ev in evs.items():
+        e, t = ev["err"], ev["time"]
+        f2 = lambda x: f"{x[0]:.3f} / {x[1]:.3f}"
+        g2 = lambda x: f"{x[0]:.2f} / {x[1]:.2f}"
+        lines.append(f"| {k} | {ev['fp_scene']} / {ev['fp_empty']} | {f2(e['unblurred'])} | {f2(e['blurred'])} | {f2(e['all'])} | "
+                     f"{g2(t['scene'])} | {g2(t['empty'])} | {g2(t['clean'])} |")
+    lines += ["", "Corner error median / p95 per side bucket (px):", "",
+              "| detector | " + " | ".join(f"{lo}–{hi}" for lo, hi in BUCKETS) + " |", "|---|" + "---|" * len(BUCKETS)]
+    for k, ev in evs.items():
+        lines.append(f"| {k} | " + " | ".join(
+            (lambda v: f"{v[0]:.3f} / {v[1]:.3f}" if v else "–")(ev["err_bucket"].get(f"{lo}-{hi}")) for lo, hi in BUCKETS) + " |")
+    ours, cvt = evs["touchdown (edge refinement)"]["time"], evs["OpenCV default (NONE)"]["time"]
+    lines += ["", "Time ratio touchdown / OpenCV default (medians): " + ", ".join(
+        f"{kind} {ours[kind][0] / cvt[kind][0]:.2f}×" for kind in ("scene", "empty", "clean") if kind in ours), ""]
+    text = "\n".join(lines) + "\n"
+    write_results(args.results, text)
+    with open(args.json_out, "w") as f:
+        json.dump({"evaluations": evs}, f, indent=1)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
