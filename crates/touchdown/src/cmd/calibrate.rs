@@ -22,9 +22,11 @@ Examples:
   touchdown calibrate --cols 8 --rows 5 --square 0.2 --fix-k3 --ros --annotate annotated/ shots/*.png -o cam.yaml
 
 --cols/--rows count the INNER corners (OpenCV's patternSize): a board of 10×7 squares is 9×6.
-Images where the whole board is not found are skipped with a warning. The camera file is OpenCV
-FileStorage YAML (camera_matrix, distortion_coefficients, image_width, image_height,
-avg_reprojection_error); --ros also writes ROS camera_info YAML next to it (CAM.ros.yaml).
+Images that cannot be read, or where the whole board is not found, are skipped with a warning
+naming them; fewer than 3 usable views, mixed image sizes or views that do not determine the camera
+(e.g. all boards parallel) are errors. The camera file is OpenCV FileStorage YAML (camera_matrix,
+distortion_coefficients, image_width, image_height, avg_reprojection_error); --ros also writes ROS
+camera_info YAML next to it (CAM.ros.yaml).
 Views whose RMS reprojection error exceeds 3× the median are flagged in the summary (kept in the
 solution: remove those images and rerun if they are bad shots). Nothing is written on error.";
 
