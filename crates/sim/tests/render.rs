@@ -283,3 +283,22 @@ fn noise_matches_the_sensor_model() {
     assert!((measured - expected).abs() < 0.03 * expected, "σ {measured:.4} DN, model {expected:.4} DN");
     assert!((mean - 255.0 * v.powf(1.0 / cam_cfg.gamma)).abs() < 0.1, "mean {mean}");
 }
+
+/// The configurations read and write TOML; every field has a default, unknown fields are refused.
+#[test]
+fn configs_round_trip_through_toml() {
+    let scene = busy_scene();
+    let text = toml::to_string(&scene).unwrap();
+    assert_eq!(toml::from_str::<SceneConfig>(&text).unwrap(), scene);
+    let cam = SimCameraConfig::paper_table2();
+    let text = toml::to_string(&cam).unwrap();
+    assert_eq!(toml::from_str::<SimCameraConfig>(&text).unwrap(), cam);
+    let partial: SceneConfig = toml::from_str(
+        "[helipad]\nid = 7\n[[distractors]]\nkind = \"square\"\nsize_m = 1.0\ncenter_ne_m = [2.0, 3.0]\n",
+    )
+    .unwrap();
+    assert_eq!(partial.helipad.id, 7);
+    assert_eq!(partial.helipad.size_m, 1.0);
+    assert!(matches!(partial.distractors[0], DistractorConfig::Square { albedo, .. } if albedo == 0.03));
+    assert!(toml::from_str::<SimCameraConfig>("hfov = 90.0\n").is_err(), "unknown field");
+}
