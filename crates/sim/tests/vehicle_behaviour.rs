@@ -4,6 +4,7 @@
 //! Kinematic tests run without wind and with a perfect estimate so that what is measured is the
 //! flight stack and the dynamics; the hover test runs with the default GPS/baro/attitude errors and
 //! wind; the spin tests use the default errors too.
+#![allow(clippy::expect_used)] // a failed expectation is the test failing
 
 use nalgebra::{Vector2, Vector3};
 use touchdown_core::euler::wrap_pi;

@@ -181,6 +181,7 @@ fn write_num(out: &mut String, x: f64) {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 

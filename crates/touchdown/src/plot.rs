@@ -320,6 +320,7 @@ pub fn time_series(title: &str, y_label: &str, t_s: &[f64], series: Vec<(String,
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -1,4 +1,5 @@
 //! `touchdown sim fly` end to end: outputs, determinism, bad plans, refusals.
+#![allow(clippy::expect_used)] // a failed expectation is the test failing
 
 use std::path::PathBuf;
 

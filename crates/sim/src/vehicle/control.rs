@@ -280,6 +280,7 @@ impl RateController {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -296,6 +296,7 @@ pub fn yaw_of(ned_from_body: &UnitQuaternion<f64>) -> f64 {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -18,7 +18,7 @@
 //! ```
 //! use touchdown_core::seams::Autopilot;
 //! use touchdown_sim::vehicle::{SimVehicle, VehicleConfig};
-//! let mut v = SimVehicle::new(VehicleConfig::default(), 1).unwrap();
+//! let mut v = SimVehicle::new(VehicleConfig::default(), 1).expect("default config");
 //! v.arm().unwrap();
 //! v.takeoff(5.0).unwrap();
 //! v.run_until(10.0);
@@ -432,7 +432,7 @@ impl Autopilot for SimVehicle {
         self.check_goto(setpoint.yaw_rad)?;
         let g = setpoint.position;
         let ll_given = g.lat_rad.is_finite() && g.lon_rad.is_finite();
-        if !ll_given && !(g.lat_rad.is_nan() && g.lon_rad.is_nan()) {
+        if !ll_given && (!g.lat_rad.is_nan() || !g.lon_rad.is_nan()) {
             return Err(AutopilotError::InvalidArgument {
                 what: "goto position",
                 detail: "latitude and longitude must both be finite, or both NaN (keep)".into(),

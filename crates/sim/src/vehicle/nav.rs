@@ -224,7 +224,7 @@ impl NavErrors {
             vel_err_ned_mps: Vector3::zeros(),
             att_err: EulerZyx::default(),
         };
-        s.refresh_white(0.0);
+        s.refresh_white();
         s
     }
 
@@ -235,10 +235,10 @@ impl NavErrors {
         self.baro_walk.step(dt_s, &mut self.baro_rng);
         self.roll.step(dt_s, &mut self.att_rng);
         self.pitch.step(dt_s, &mut self.att_rng);
-        self.refresh_white(dt_s);
+        self.refresh_white();
     }
 
-    fn refresh_white(&mut self, _dt_s: f64) {
+    fn refresh_white(&mut self) {
         let c = &self.config;
         let white = |rng: &mut Rng, sigma: f64| if sigma > 0.0 { sigma * rng.normal() } else { 0.0 };
         let n = c.gps_bias_ne_m[0] + self.gps_n.value() + white(&mut self.gps_rng, c.gps_h_noise_m);
@@ -283,6 +283,7 @@ impl NavErrors {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -352,6 +352,7 @@ impl PositionSmoothing {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 

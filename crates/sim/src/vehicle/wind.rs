@@ -120,6 +120,7 @@ impl Wind {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 

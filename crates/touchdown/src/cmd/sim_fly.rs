@@ -577,6 +577,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 
