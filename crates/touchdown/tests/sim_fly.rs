@@ -111,3 +111,13 @@ fn vehicle_config_with_unknown_or_bad_keys_is_rejected() {
     assert!(s.max_horizontal_speed_mps < 3.3, "{}", s.max_horizontal_speed_mps);
     let _ = std::fs::remove_dir_all(d);
 }
+
+#[test]
+fn example_vehicle_config_is_the_default() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/vehicle.toml");
+    let cfg = touchdown::cmd::sim_fly::load_vehicle_config(&path).expect("example config");
+    let mut d = touchdown_sim::vehicle::VehicleConfig::default();
+    // the file rounds the motor thrust to 0.1 mN
+    d.airframe.max_thrust_per_motor_n = 7.0664;
+    assert_eq!(cfg, d);
+}
