@@ -12,11 +12,15 @@
 //! surface under the scene's light has `L = 1`. The sensor integrates it over the pixel and the
 //! exposure time (anti-aliasing and motion blur average in this linear domain), then
 //! - signal electrons `e = exposure_scale · L · full_well_e` (clipped at the full well),
-//! - shot noise: Poisson, approximated by a normal of σ = √e electrons,
+//! - shot noise (when `shot_noise`): Poisson, approximated by a normal of σ = √e electrons,
 //! - read noise: normal of σ = `read_noise_e` electrons,
 //! - normalised value `v = clamp(e / full_well_e, 0, 1)`,
 //! - encoding `DN = round(255 · v^(1/gamma))`, i.e. `gamma` is the display gamma the image is
 //!   encoded for, as Unreal's/AirSim's `TargetGamma` (1.5 in the paper). `gamma = 1` is linear.
+//!   The curve is a 65 536-entry table over `v` (≤ 0.15 DN from the exact formula).
+//!
+//! Not modelled: depth of field (Table 1's focal distance 100 m, focal region 100 m, f/2.8 keep
+//! the ground in focus at every height flown), vignetting, rolling shutter, colour.
 //!
 //! The normal samples are drawn as Irwin–Hall sums of four uniforms scaled to unit variance
 //! (exact mean and variance, tails clipped at ±3.46 σ): a documented approximation that costs a
