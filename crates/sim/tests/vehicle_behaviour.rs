@@ -220,6 +220,8 @@ fn land_descends_at_mpc_land_speed_and_the_detector_fires_after_touchdown() {
     v.land().expect("land");
     let t0 = v.time_s();
     let mut speeds_low = Vec::new();
+    let mut speeds_high = Vec::new();
+    let mut speeds_mid = Vec::new();
     let mut landed_at = None;
     let mut disarmed_at = None;
     while v.time_s() < t0 + 60.0 {
@@ -229,6 +231,12 @@ fn land_descends_at_mpc_land_speed_and_the_detector_fires_after_touchdown() {
         // the last 5 m, excluding the last 10 cm where the gear meets the ground
         if (0.1..5.0).contains(&height) {
             speeds_low.push(t.v_ned_mps.z);
+        }
+        if (10.5..18.0).contains(&height) {
+            speeds_high.push(t.v_ned_mps.z);
+        }
+        if (7.4..7.6).contains(&height) {
+            speeds_mid.push(t.v_ned_mps.z);
         }
         let nav = v.nav().expect("nav");
         if landed_at.is_none() && nav.landed_state == LandedState::OnGround {
@@ -244,6 +252,14 @@ fn land_descends_at_mpc_land_speed_and_the_detector_fires_after_touchdown() {
     // MPC_LAND_SPEED ± 0.05 m/s over the whole last 5 m (the smoothing has converged from the
     // interpolated speed above MPC_LAND_ALT2 by then)
     assert!(lo > prm.mpc_land_speed - 0.05 && hi < prm.mpc_land_speed + 0.05, "descent speed in [{lo}, {hi}]");
+    // above MPC_LAND_ALT1 (10 m): MPC_Z_VEL_MAX_DN 1.5 m/s (once the 2 m of jerk-limited ramp-up
+    // from the hover are behind); the tracking error of the z velocity loop is below 0.05 m/s
+    assert!(speeds_high.iter().all(|&x| (x - prm.mpc_z_vel_max_dn).abs() < 0.05), "{speeds_high:?}");
+    // half-way between MPC_LAND_ALT2 and ALT1 the setpoint is the mean of 0.7 and 1.5; the
+    // jerk-limited z trajectory lags the falling setpoint by a few cm/s (bound 0.15 m/s)
+    let mid = speeds_mid.iter().sum::<f64>() / speeds_mid.len().max(1) as f64;
+    let mid_sp = 0.5 * (prm.mpc_land_speed + prm.mpc_z_vel_max_dn);
+    assert!(!speeds_mid.is_empty() && (mid - mid_sp).abs() < 0.15, "at 7.5 m: {mid} vs {mid_sp}");
     let touchdown = v.touchdown_time_s().expect("touched down");
     let landed = landed_at.expect("land detector fired");
     let delay = landed - touchdown;
@@ -253,7 +269,9 @@ fn land_descends_at_mpc_land_speed_and_the_detector_fires_after_touchdown() {
     let disarm = disarmed_at.expect("disarmed");
     // COM_DISARM_LAND after landed, within one control step and the seam latency
     assert!((disarm - landed - prm.com_disarm_land).abs() < 0.05, "disarm {} s after landed", disarm - landed);
-    eprintln!("land: descent speed in the last 5 m [{lo:.3}, {hi:.3}] m/s, detector {delay:.2} s after touchdown");
+    eprintln!(
+        "land: {mid:.3} m/s at 7.5 m, [{lo:.3}, {hi:.3}] m/s in the last 5 m, detector {delay:.2} s after touchdown"
+    );
 }
 
 #[test]
