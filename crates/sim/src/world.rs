@@ -134,7 +134,8 @@ impl SimWorld {
     }
 
     /// Arms, takes off to the altitude of `start_ned_m` above home and flies to it (a goto), then
-    /// waits until the true position is within `tolerance_m` of it and the speed below 0.2 m/s.
+    /// waits until the estimated position is within `tolerance_m` of it and the estimated speed
+    /// below 0.2 m/s.
     /// Frames are not produced meanwhile; the next frame is exposed after the arrival.
     pub fn fly_to_start(
         &mut self,
@@ -157,7 +158,9 @@ impl SimWorld {
         }
         self.vehicle.goto_ned(start_ned_m, yaw_rad)?;
         loop {
-            let s = self.vehicle.truth();
+            // judged on the vehicle's own estimate, as PX4 judges arrival: the truth differs from it
+            // by the GPS error, which may exceed any tolerance for a whole flight
+            let s = self.vehicle.estimate();
             // 0.2 m/s: a hover, not a pass through the point
             if (s.p_ned_m - start_ned_m).norm() <= tolerance_m && s.v_ned_mps.norm() < 0.2 {
                 break;

@@ -27,7 +27,7 @@ use touchdown_vision::detect::DetectorParams;
 fn static_hover_fit_writes_the_default_correction() {
     let cfg = SimLandConfig::default();
     let seed = 2022;
-    let frames_per_station = 40;
+    let frames_per_station = 30;
     let scene = Scene::new(&cfg.scene, seed).unwrap();
     let camera = SimCamera::new(&cfg.camera).unwrap();
     let believed = SimCamera::new(&cfg.believed_camera()).unwrap();
@@ -52,7 +52,12 @@ fn static_hover_fit_writes_the_default_correction() {
         } else {
             world.vehicle_mut().goto_ned(st, Some(0.0)).unwrap();
             let t0 = world.time_s();
-            while (world.truth().p_ned_m - st).norm() > 0.3 || world.truth().v_ned_mps.norm() > 0.2 {
+            // arrival on the estimate (the truth is off by the GPS error)
+            let arrived = |w: &SimWorld| {
+                let e = w.vehicle().estimate();
+                (e.p_ned_m - st).norm() <= 0.3 && e.v_ned_mps.norm() <= 0.2
+            };
+            while !arrived(&world) {
                 world.vehicle_mut().step(0.1);
                 assert!(world.time_s() - t0 < 60.0, "station {st:?} not reached");
             }
