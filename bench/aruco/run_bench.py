@@ -144,15 +144,27 @@ def main():
     ap.add_argument("--touchdown", default="target/release/touchdown")
     ap.add_argument("--results", default="bench/RESULTS.md")
     ap.add_argument("--json-out", default="bench/aruco/results.json")
+    ap.add_argument("--rounds", type=int, default=2, help="alternating timing rounds; per-frame minimum is kept")
     args = ap.parse_args()
     idx = json.load(open(os.path.join(args.data, "index.json")))
     frames = idx["frames"]
-    runs = {
-        "touchdown (edge refinement)": run_touchdown(frames, args.data, args.touchdown, "subpix"),
-        "touchdown (no refinement)": run_touchdown(frames, args.data, args.touchdown, "none"),
-        "OpenCV default (NONE)": run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_NONE),
-        "OpenCV SUBPIX": run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_SUBPIX),
+    makers = {
+        "touchdown (edge refinement)": lambda: run_touchdown(frames, args.data, args.touchdown, "subpix"),
+        "touchdown (no refinement)": lambda: run_touchdown(frames, args.data, args.touchdown, "none"),
+        "OpenCV default (NONE)": lambda: run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_NONE),
+        "OpenCV SUBPIX": lambda: run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_SUBPIX),
     }
+    # The machine is shared: the detectors run in alternating rounds and each frame keeps its
+    # fastest time over the rounds (detections are identical between rounds: both are deterministic).
+    runs = {}
+    for _ in range(args.rounds):
+        for k, make in makers.items():
+            r = make()
+            if k not in runs:
+                runs[k] = r
+            else:
+                for f, v in r.items():
+                    runs[k][f]["elapsed_ms"] = min(runs[k][f]["elapsed_ms"], v["elapsed_ms"])
     evs = {k: evaluate(frames, v) for k, v in runs.items()}
     n_scene = sum(f["kind"] == "scene" for f in frames)
     n_empty = sum(f["kind"] == "empty" for f in frames)
@@ -164,7 +176,8 @@ def main():
              f"thirds, noise σ ≤ 10, illumination gradients, marker-like distractors), {n_empty} marker-free cluttered "
              f"frames, {n_clean} clean single-marker frames. OpenCV {cv2.__version__}, `cv2.setNumThreads(1)`; touchdown "
              f"single-threaded release build. Machine: {platform.machine()}, {os.cpu_count()} cores shared with other "
-             "jobs during the run (timings are noisy; compare columns of the same run). A marker is found when a "
+             f"jobs during the run (load average {os.getloadavg()[0]:.1f} at the end): each detector ran {args.rounds} times in "
+             "alternating rounds and each frame keeps its fastest time. A marker is found when a "
              "detection with its id has every corner within max(2 px, 10 % of the side) of the truth.", "",
              "### Recall per marker side (px)", "",
              "| detector | " + " | ".join(f"{lo}–{hi}" for lo, hi in BUCKETS) + " | all |",
