@@ -89,6 +89,7 @@ impl GpsBaseline {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use touchdown_core::euler::EulerZyx;

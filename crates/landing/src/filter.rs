@@ -158,6 +158,7 @@ impl WindowFilter {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use std::f64::consts::PI;

@@ -152,6 +152,7 @@ pub fn landing_metrics(
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

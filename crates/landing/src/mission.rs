@@ -28,8 +28,8 @@ pub struct FrontError(pub String);
 /// Which controller lands the vehicle.
 #[derive(Clone, Debug)]
 pub enum Controller {
-    /// The paper's system (Algorithm 1).
-    Vision(Strategy),
+    /// The paper's system (Algorithm 1), boxed: it carries its filter buffer and command history.
+    Vision(Box<Strategy>),
     /// Land at the surveyed pad coordinates on the nav estimate only.
     Gps(GpsBaseline),
 }

@@ -69,6 +69,7 @@ pub fn circular_median(angles_rad: &[f64]) -> Option<f64> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use std::f64::consts::PI;

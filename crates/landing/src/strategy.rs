@@ -429,13 +429,11 @@ impl Strategy {
             Some(p) if p.is_final() => return Ok(None),
             Some(p) => p,
         };
-        if let Some(m) = input.measurement {
-            if self.filter.push(m).is_ok() {
-                self.detections += 1;
-                self.last_detection_s = t;
-                if matches!(phase, Phase::Searching { .. } | Phase::Lost { .. }) {
-                    self.phase = Some(Phase::Approaching);
-                }
+        if input.measurement.is_some_and(|m| self.filter.push(m).is_ok()) {
+            self.detections += 1;
+            self.last_detection_s = t;
+            if matches!(phase, Phase::Searching { .. } | Phase::Lost { .. }) {
+                self.phase = Some(Phase::Approaching);
             }
         }
         // h_UAV from the local NED frame, the frame the pad is filtered in (it differs from the
@@ -526,4 +524,5 @@ impl Strategy {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests;

@@ -1,6 +1,8 @@
 //! The correction fit (Sec. 4.2) against synthetic static-hover data generated from the error model:
 //! exact recovery without noise, recovery within derived statistical bounds with noise.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use nalgebra::Vector3;
 use touchdown_core::rng::Rng;
 use touchdown_landing::correction::{BiasStatistic, CorrectionModel, FitOptions, FitSample, fit};

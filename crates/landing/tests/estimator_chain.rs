@@ -2,6 +2,8 @@
 //! default mount written out as explicit camera axes, a helipad lying on the ground) gives the
 //! marker pose in the camera; the estimator must recover the pad position, the azimuth and the height.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use touchdown_core::euler::EulerZyx;
 use touchdown_core::frames::{Camera, Marker};

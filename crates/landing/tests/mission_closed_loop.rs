@@ -3,6 +3,8 @@
 //! must descend from the paper's start point and land on the pad, with 1 Hz gotos whose altitudes
 //! follow Eq. 20, then a single land command below h0.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -159,7 +161,7 @@ fn lands_on_the_pad_from_the_papers_start_point() {
     let shared = Shared(Rc::new(RefCell::new(state)));
     let estimator = Estimator::new(EstimatorConfig::default(), MountChain::default(), None).unwrap();
     let strategy = Strategy::new(StrategyConfig::default()).unwrap();
-    let mut mission = Mission::new(estimator, Controller::Vision(strategy));
+    let mut mission = Mission::new(estimator, Controller::Vision(Box::new(strategy)));
     let (mut ap, mut frames, mut front) = (shared.clone(), shared.clone(), shared.clone());
     let outcome = fly(&mut ap, &mut frames, &mut front, &mut mission, 300.0, &mut |_| {}).unwrap();
     assert_eq!(outcome, MissionOutcome::LandedOnVision);

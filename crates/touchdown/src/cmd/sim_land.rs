@@ -272,9 +272,10 @@ pub fn fly(
     let home = vehicle.local_ned().reference();
     let mut world = SimWorld::new(&scene, camera, vehicle, seed).context("world")?;
     let start = Vector3::from(cfg.landing.start_ned_m);
-    // 0.3 m: within the GPS error the autopilot itself flies on; 120 s: a 20 m climb at
-    // MPC_TKO_SPEED plus a 14 m transit with margin
-    world.fly_to_start(&start, None, 0.3, 120.0).context("flying to the start point")?;
+    // 1.5 m of the TRUE position: the autopilot holds its estimated position, which is off by the
+    // navigation error (GPS random walk: decimetres, up to a metre; 0.3 m failed for some seeds);
+    // 120 s: a 20 m climb at MPC_TKO_SPEED plus a 14 m transit with margin
+    world.fly_to_start(&start, None, 1.5, 120.0).context("flying to the start point")?;
 
     let mount = MountChain::from_config(&cfg.believed_mount()).context("landing.believed_mount")?;
     let estimator =
@@ -285,7 +286,7 @@ pub fn fly(
         let pad = LocalNed::new(home)?.geodetic_from_ned(&pad_ned)?;
         Controller::Gps(GpsBaseline::new(cfg.landing.baseline.clone(), pad).context("landing.baseline")?)
     } else {
-        Controller::Vision(Strategy::new(cfg.landing.strategy.clone()).context("landing.strategy")?)
+        Controller::Vision(Box::new(Strategy::new(cfg.landing.strategy.clone()).context("landing.strategy")?))
     };
     let mut front: Box<dyn MarkerFront> = if opts.gps_baseline {
         Box::new(Blind)
