@@ -80,11 +80,19 @@ fn error_model_is_deterministic_across_thread_counts() {
 /// table and the claims section.
 #[test]
 fn paper_chain_runs_and_repeats() {
+    // short landings (from 8 m, 3 m off the pad) and two groups keep the test at a few hundred
+    // frames per flight
+    let cfg_dir = out_dir("cfg");
+    std::fs::create_dir_all(&cfg_dir).unwrap();
+    let cfg = cfg_dir.join("short.toml");
+    std::fs::write(&cfg, "[landing]\nstart_ned_m = [3.0, 3.0, -8.0]\nmax_duration_s = 120.0\n").unwrap();
     let mk = |name: &str| {
         let mut a = Args::new(Which::Paper, out_dir(name));
+        a.config = Some(cfg.clone());
         a.images = 12;
         a.samples = 5;
-        a.flights = 1;
+        a.flights = 2;
+        a.groups = vec!["median_bias_exp".into(), "gps_exp".into()];
         a.seed = Some(3);
         a
     };
@@ -108,10 +116,14 @@ fn paper_chain_runs_and_repeats() {
     let (fx, fx_true) = (cal["fx"].as_f64().unwrap(), cal["true"]["fx"].as_f64().unwrap());
     assert!((fx - fx_true).abs() / fx_true < 0.02, "fx {fx} vs true {fx_true}");
     let groups = v["landing"]["groups"].as_array().unwrap();
-    assert_eq!(groups.len(), 9);
+    assert_eq!(groups.len(), 2);
+    assert_eq!(groups[0]["mode"], "median&bias");
+    assert_eq!(groups[1]["mode"], "gps");
     for g in groups {
         assert!(g["descent"].is_string() && g["mode"].is_string());
-        assert_eq!(g["flights"].as_array().unwrap().len(), 1);
+        assert_eq!(g["flights"].as_array().unwrap().len(), 2);
+        // paired seeds: flight k has the same seed in every group
+        assert_eq!(g["flights"][1]["seed"], groups[0]["flights"][1]["seed"]);
         for k in ["distance_m", "time_s", "rmse_m", "touchdown_error_m"] {
             assert!(g["mean"].get(k).is_some() && g["median"].get(k).is_some(), "{k}");
         }
@@ -126,6 +138,7 @@ fn paper_chain_runs_and_repeats() {
     assert!(a1.out.join("landing_timeseries.svg").is_file());
     let _ = std::fs::remove_dir_all(&a1.out);
     let _ = std::fs::remove_dir_all(&a2.out);
+    let _ = std::fs::remove_dir_all(&cfg_dir);
 }
 
 /// Bad input is refused with a message naming it, before anything runs.
@@ -138,4 +151,7 @@ fn refuses_bad_arguments() {
     let mut a = Args::new(Which::Paper, out_dir("bad2"));
     a.correction = Some("x.toml".into());
     assert!(format!("{:#}", execute(&a).unwrap_err()).contains("--correction"));
+    let mut a = Args::new(Which::Landing, out_dir("bad3"));
+    a.groups = vec!["median_exp".into()];
+    assert!(format!("{:#}", execute(&a).unwrap_err()).contains("unknown landing group `median_exp`"));
 }

@@ -82,6 +82,10 @@ pub struct Args {
     /// examples/correction.toml. `paper` uses its own fit.
     #[arg(long, value_name = "C.toml")]
     pub correction: Option<PathBuf>,
+    /// Landing groups to fly, as `<mode>_<descent>` (without_exp, bias_linear, mean_bias_exp,
+    /// median_bias_linear, gps_exp, ...), comma-separated; default all nine.
+    #[arg(long, value_delimiter = ',', value_name = "GROUP")]
+    pub groups: Vec<String>,
     /// Worker threads (default: rayon's, one per core). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -102,6 +106,7 @@ impl Args {
             flights: 5,
             camera: None,
             correction: None,
+            groups: Vec::new(),
             threads: None,
         }
     }
@@ -124,6 +129,22 @@ fn load_correction(path: Option<&Path>) -> Result<(CorrectionModel, String)> {
     };
     let (m, _) = CorrectionModel::from_toml_str(&text).with_context(|| format!("invalid correction {origin}"))?;
     Ok((m, origin))
+}
+
+fn selected_groups(names: &[String]) -> Result<Vec<(landing::Mode, touchdown_landing::strategy::Descent)>> {
+    if names.is_empty() {
+        return Ok(landing::groups());
+    }
+    names
+        .iter()
+        .map(|n| {
+            landing::parse_group(n.trim()).with_context(|| {
+                let all: Vec<String> =
+                    landing::groups().iter().map(|(m, d)| format!("{}_{}", m.file_name(), d.name())).collect();
+                format!("unknown landing group `{n}` (one of {})", all.join(", "))
+            })
+        })
+        .collect()
 }
 
 /// Runs the experiment(s) and writes every output; returns the summary.
@@ -158,6 +179,7 @@ pub fn execute(args: &Args) -> Result<Summary> {
     if args.samples < 3 || args.flights == 0 {
         bail!("--samples must be at least 3 and --flights at least 1");
     }
+    let landing_groups = selected_groups(&args.groups)?;
     let out = &args.out;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut summary = Summary::default();
@@ -209,9 +231,9 @@ pub fn execute(args: &Args) -> Result<Summary> {
             Some(m) => (m, "the error model fitted above (median statistic)".to_string()),
             None => load_correction(args.correction.as_deref())?,
         };
-        let opts = LandingOptions { flights: args.flights, seed, correction };
+        let opts = LandingOptions { flights: args.flights, seed, correction, groups: landing_groups.clone() };
         let r = landing::run(&cfg, &opts)?;
-        for (gi, &(mode, descent)) in landing::groups().iter().enumerate() {
+        for (gi, &(mode, descent)) in r.groups.iter().enumerate() {
             std::fs::create_dir_all(out.join(format!("flights/{}_{}", mode.file_name(), descent.name())))?;
             for (k, rows) in r.rows[gi].iter().enumerate() {
                 crate::cmd::sim_land::flight_log(rows)?.write(&out.join(landing::flight_log_path(mode, descent, k)))?;

@@ -14,7 +14,7 @@
 //! it fully compensates the body attitude and points the optical axis at the board centre, offset
 //! by a varying aim error (up to ±`aim_jitter_deg` in two directions, so the board also appears
 //! near the image edges where the distortion lives) and rolled about the optical axis by up to
-//! ±`roll_jitter_deg`. The spiral's climb makes the viewing tilt vary from about 35° to 60° off
+//! ±`roll_jitter_deg`. The spiral's climb makes the viewing tilt vary from about 35° to 50° off
 //! the board normal. The rendering uses the **true** camera model; the vehicle flies with its
 //! normal dynamics and the camera position is the true body position plus the mount's lever arm.
 
@@ -64,9 +64,9 @@ pub struct CalibrationFlightOptions {
     /// Turns of the spiral. Default 1.5.
     pub turns: f64,
     /// Horizontal radius of the spiral about the prism centre at the start and the end (m).
-    /// Default (3.0, 4.0).
+    /// Default (2.0, 3.0): the board spans a quarter to a third of the image width.
     pub radius_m: (f64, f64),
-    /// Height above the ground at the start and the end (m). Default (4.0, 7.5): 2.2–5.7 m above
+    /// Height above the ground at the start and the end (m). Default (3.5, 6.0): 1.7–4.2 m above
     /// the board.
     pub height_m: (f64, f64),
     /// Largest aim offset of the look-at gimbal, per direction (deg). Default 18.
@@ -82,8 +82,8 @@ impl Default for CalibrationFlightOptions {
         Self {
             images: 30,
             turns: 1.5,
-            radius_m: (3.0, 4.0),
-            height_m: (4.0, 7.5),
+            radius_m: (2.0, 3.0),
+            height_m: (3.5, 6.0),
             aim_jitter_deg: 18.0,
             roll_jitter_deg: 30.0,
             seed: 1,
@@ -213,8 +213,10 @@ pub fn run(cfg: &SimLandConfig, opts: &CalibrationFlightOptions) -> Result<Calib
     vehicle.arm().context("arming")?;
     vehicle.takeoff(opts.height_m.0).context("takeoff")?;
     let t0 = vehicle.time_s();
-    // the takeoff climbs straight up; 60 s is 4 m at MPC_TKO_SPEED with a wide margin
-    while vehicle.truth().p_ned_m.z > -opts.height_m.0 + 0.5 {
+    // the takeoff climbs straight up until the climb ends (above half the height: the baro bias
+    // makes the true height differ from the commanded one by up to a metre); 60 s is a few metres
+    // at MPC_TKO_SPEED with a wide margin
+    while vehicle.truth().p_ned_m.z > -0.5 * opts.height_m.0 || vehicle.truth().v_ned_mps.z.abs() > 0.2 {
         if vehicle.time_s() - t0 > 60.0 {
             bail!("the calibration flight did not reach its first height");
         }

@@ -86,6 +86,11 @@ pub fn groups() -> Vec<(Mode, Descent)> {
     g
 }
 
+/// The group of a file name `<mode>_<descent>` (`median_bias_exp`, `gps_exp`, ...).
+pub fn parse_group(name: &str) -> Option<(Mode, Descent)> {
+    groups().into_iter().find(|(m, d)| format!("{}_{}", m.file_name(), d.name()) == name)
+}
+
 /// Options of the landing experiment.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LandingOptions {
@@ -95,6 +100,8 @@ pub struct LandingOptions {
     pub seed: u64,
     /// The bias correction of the corrected groups.
     pub correction: CorrectionModel,
+    /// The groups to fly, in report order. Default [`groups`] (all of them).
+    pub groups: Vec<(Mode, Descent)>,
 }
 
 /// Mean or median of a group's landed flights.
@@ -145,6 +152,8 @@ pub struct LandingSummary {
 pub struct LandingResult {
     /// The summary.
     pub summary: LandingSummary,
+    /// The groups flown (order of `summary.groups` and `rows`).
+    pub groups: Vec<(Mode, Descent)>,
     /// The rows of every flight, `[group][flight]`.
     pub rows: Vec<Vec<Vec<FlightRow>>>,
     /// The geodetic reference of the NED frame (for Fig. 15's lat/lon).
@@ -168,7 +177,10 @@ fn stats_of(flights: &[FlightSummary], f: impl Fn(&[f64]) -> f64) -> GroupStats 
 
 /// Runs every group's flights in parallel.
 pub fn run(cfg: &SimLandConfig, opts: &LandingOptions) -> Result<LandingResult> {
-    let gs = groups();
+    let gs = opts.groups.clone();
+    if gs.is_empty() {
+        anyhow::bail!("no landing group to fly");
+    }
     let jobs: Vec<(usize, usize)> = (0..gs.len()).flat_map(|g| (0..opts.flights).map(move |k| (g, k))).collect();
     let bar = stage_bar("landings", jobs.len() as u64);
     let results = par_runs(&jobs, &bar, |_, &(g, k)| {
@@ -215,6 +227,7 @@ pub fn run(cfg: &SimLandConfig, opts: &LandingOptions) -> Result<LandingResult> 
                 beta_d_m: c.beta_d_m,
             },
         },
+        groups: gs,
         rows,
         home,
     })
@@ -229,7 +242,7 @@ pub fn flight_log_path(mode: Mode, descent: Descent, k: usize) -> String {
 /// descents of a mode side by side in one file) and Fig. 15 (lat, lon, altitude of one flight
 /// with its setpoints).
 pub fn figures(result: &LandingResult) -> Vec<(String, Figure)> {
-    let gs = groups();
+    let gs = &result.groups;
     let mut figs = Vec::new();
     for (gi, &(mode, descent)) in gs.iter().enumerate() {
         let mut top = Panel::new(
