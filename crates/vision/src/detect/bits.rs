@@ -33,9 +33,9 @@ pub fn otsu(hist: &[u32; 256]) -> u8 {
     let sum_all: f64 = hist.iter().enumerate().map(|(i, &h)| i as f64 * h as f64).sum();
     let (mut w0, mut sum0) = (0.0f64, 0.0f64);
     let (mut best, mut best_t) = (-1.0f64, 0u8);
-    for t in 0..256 {
-        w0 += hist[t] as f64;
-        sum0 += t as f64 * hist[t] as f64;
+    for (t, &count) in hist.iter().enumerate() {
+        w0 += count as f64;
+        sum0 += t as f64 * count as f64;
         let w1 = total as f64 - w0;
         if w0 == 0.0 || w1 == 0.0 {
             continue;

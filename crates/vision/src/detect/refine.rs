@@ -141,7 +141,7 @@ pub fn refine_corners(
             let (p0, p1) = (cur[side], cur[(side + 1) % 4]);
             let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
             let len = (dx * dx + dy * dy).sqrt();
-            if !(len > 3.0) {
+            if len.is_nan() || len <= 3.0 {
                 return None;
             }
             let d = [dx / len, dy / len];
@@ -204,7 +204,8 @@ pub fn refine_corners(
     let max_move = p.max_move_px.min(1.0 + 0.5 * cell_px);
     for i in 0..4 {
         let (dx, dy) = (cur[i][0] - corners[i][0], cur[i][1] - corners[i][1]);
-        if !(dx * dx + dy * dy <= max_move * max_move) {
+        let moved_sq = dx * dx + dy * dy;
+        if moved_sq.is_nan() || moved_sq > max_move * max_move {
             return None;
         }
     }

@@ -67,10 +67,8 @@ pub fn render(
                     let py = y as f64 - 0.5 + (sy as f64 + 0.5) / ss as f64;
                     let [u, v] = inv.apply([px, py]).unwrap_or([-10.0, -10.0]);
                     acc += if (0.0..1.0).contains(&u) && (0.0..1.0).contains(&v) {
-                        let (c, r) = ((u * n as f64) as usize, (v * n as f64) as usize);
-                        let white =
-                            r >= 1 && c >= 1 && r < n - 1 && c < n - 1 && dict.bit(id, r - 1, c - 1) == Some(true);
-                        if white { 255.0 } else { 0.0 }
+                        let (c, r) = ((u * side as f64) as usize, (v * side as f64) as usize);
+                        mk.get(c.min(side - 1), r.min(side - 1)).unwrap_or(0) as f64
                     } else if u >= -q && u < 1.0 + q && v >= -q && v < 1.0 + q {
                         255.0
                     } else if let Some(s) = tex {
