@@ -102,18 +102,37 @@ impl Canvas {
         if !a.iter().chain(b.iter()).all(|v| v.is_finite()) {
             return;
         }
-        // clip far-away endpoints to a generous box so the loop stays bounded
-        let lim = 4.0 * (self.width.max(self.height) as f64 + 16.0);
+        // clip the segment to the canvas (grown by the line's half-width), Liang–Barsky, so the
+        // loop below only walks visible pixels whatever the endpoints
+        let pad = thickness as f64 + 1.0;
+        let (lo, hi) = ([-pad, -pad], [self.width as f64 + pad, self.height as f64 + pad]);
         let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-        let steps = dx.abs().max(dy.abs()).ceil().min(4.0 * lim) as usize;
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (p, q) in [(-dx, a[0] - lo[0]), (dx, hi[0] - a[0]), (-dy, a[1] - lo[1]), (dy, hi[1] - a[1])] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return;
+                }
+            } else {
+                let t = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(t);
+                } else {
+                    t1 = t1.min(t);
+                }
+            }
+        }
+        if t0 > t1 {
+            return;
+        }
+        let (a, b) = ([a[0] + t0 * dx, a[1] + t0 * dy], [a[0] + t1 * dx, a[1] + t1 * dy]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let steps = dx.abs().max(dy.abs()).ceil() as usize;
         let r = thickness.saturating_sub(1) as i64 / 2;
         let extra = (thickness.saturating_sub(1) as i64) - r;
         for k in 0..=steps {
             let t = if steps == 0 { 0.0 } else { k as f64 / steps as f64 };
             let (x, y) = ((a[0] + t * dx).round(), (a[1] + t * dy).round());
-            if x.abs() > lim || y.abs() > lim {
-                continue;
-            }
             for oy in -r..=extra {
                 for ox in -r..=extra {
                     self.put(x as i64 + ox, y as i64 + oy, c);
