@@ -363,12 +363,15 @@ pub fn fit(samples: &[FitSample], options: &FitOptions) -> Result<CorrectionFit,
     let centre = circular_mean(&e_theta).unwrap_or(0.0);
     let centred: Vec<f64> = e_theta.iter().map(|a| wrap_pi(a - centre)).collect();
     let ang_var = variance(&centred).unwrap_or(0.0);
-    let angular_error_rad = ErrorStats {
-        mean: centre,
-        median: circular_median(&e_theta).unwrap_or(centre),
-        variance: ang_var,
-        n: e_theta.len(),
-    };
+    // When every centred error lies within ±π/2 of the mean direction (any usable bias), the arc
+    // distance |wrap(a − m)| equals |a − m| for all candidates m in that range, so the circular
+    // median is exactly the linear median of the centred errors: O(n log n) instead of the O(n²)
+    // search, which matters for the paper's 17 000 samples.
+    let concentrated = centred.iter().all(|a| a.abs() < std::f64::consts::FRAC_PI_2);
+    let ang_median =
+        if concentrated { median(&centred).map(|m| wrap_pi(centre + m)) } else { circular_median(&e_theta) };
+    let angular_error_rad =
+        ErrorStats { mean: centre, median: ang_median.unwrap_or(centre), variance: ang_var, n: e_theta.len() };
     let r2_angular_vs_distance = line_fit(&r0_ang, &centred).map(|(_, _, r2)| r2).unwrap_or(0.0);
     let radial_error_m = stats(&e_r).ok_or(CorrectionError::TooFewSamples { what: "radial", needed: 3, got: 0 })?;
     let vertical_error_m = stats(&e_d).ok_or(CorrectionError::TooFewSamples { what: "vertical", needed: 3, got: 0 })?;

@@ -157,3 +157,24 @@ fn degenerate_data_are_errors_not_panics() {
     let nan = FitSample { estimated_pad_to_uav_ned_m: Vector3::new(f64::NAN, 0.0, 0.0), ..one };
     assert!(fit(&[nan, nan, nan], &FitOptions::default()).is_err());
 }
+
+#[test]
+fn fast_angular_median_equals_the_circular_median_search() {
+    // concentrated errors around 179° (across the ±180° wrap), odd count: both pick one sample
+    use touchdown_landing::stats::circular_median;
+    let mut rng = Rng::derive(5, 6);
+    let mut samples = Vec::new();
+    let mut errors = Vec::new();
+    for k in 0..201 {
+        let gt = Vector3::new(3.0 + (k % 3) as f64, 2.0 - (k % 5) as f64, -10.0);
+        let e_theta = (179.0f64).to_radians() + rng.gaussian(0.0, 0.05);
+        let c = touchdown_core::geodesy::Cylindrical::from_ned(&gt);
+        let est = touchdown_core::geodesy::Cylindrical { theta_rad: c.theta_rad + e_theta, ..c }.to_ned();
+        samples.push(FitSample { estimated_pad_to_uav_ned_m: est, true_pad_to_uav_ned_m: gt });
+        errors.push(touchdown_core::euler::wrap_pi(e_theta));
+    }
+    let f = fit(&samples, &FitOptions::default()).unwrap();
+    let slow = circular_median(&errors).unwrap();
+    // 1e-12 rad: the two differ only by the rounding of wrap(centre + (a − centre))
+    assert!(touchdown_core::euler::wrap_pi(f.angular_error_rad.median - slow).abs() < 1e-12);
+}
