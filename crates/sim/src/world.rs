@@ -148,9 +148,10 @@ impl SimWorld {
         let alt = -start_ned_m.z;
         self.vehicle.arm()?;
         self.vehicle.takeoff(alt)?;
-        // the takeoff climbs straight up; give it until 0.5 m below the target before the goto
+        // the takeoff climbs straight up; give it until 0.5 m below the target before the goto,
+        // judged on the autopilot's estimate (the baro bias puts the true height up to ~1 m off)
         let step_s = 0.1;
-        while self.vehicle.truth().p_ned_m.z > start_ned_m.z + 0.5 {
+        while self.vehicle.estimate().p_ned_m.z > start_ned_m.z + 0.5 {
             if self.vehicle.time_s() - t0 > timeout_s {
                 return Err(self.not_reached(start_ned_m, timeout_s));
             }
