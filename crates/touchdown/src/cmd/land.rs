@@ -12,5 +12,8 @@ pub struct Args {
 
 /// Runs `touchdown land`.
 pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    super::not_implemented("land", 9)
+    super::not_implemented(
+        "land",
+        "it will fly a real PX4 over MAVLink with the same landing code as `sim land` (the next milestone, the link crate)",
+    )
 }

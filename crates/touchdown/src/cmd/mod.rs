@@ -12,7 +12,8 @@ pub mod sim_land;
 pub mod sim_serve;
 pub mod sim_snapshot;
 
-/// The error of a subcommand that is not built yet: it says so and exits non-zero.
-pub(crate) fn not_implemented(what: &str, issue: u32) -> anyhow::Result<std::process::ExitCode> {
-    anyhow::bail!("`touchdown {what}` is not implemented yet (tracked in issue #{issue})")
+/// The error of a subcommand that is not built yet: it says so, and what it will be, and exits
+/// non-zero.
+pub(crate) fn not_implemented(what: &str, planned: &str) -> anyhow::Result<std::process::ExitCode> {
+    anyhow::bail!("`touchdown {what}` is not implemented yet: {planned}")
 }

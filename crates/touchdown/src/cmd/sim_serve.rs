@@ -12,5 +12,8 @@ pub struct Args {
 
 /// Runs `touchdown sim serve`.
 pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    super::not_implemented("sim serve", 9)
+    super::not_implemented(
+        "sim serve",
+        "it will serve the simulated PX4-like vehicle over MAVLink (the next milestone, the link crate)",
+    )
 }
