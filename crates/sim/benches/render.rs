@@ -126,9 +126,34 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
     });
 }
 
+/// Wall time of a full frame on a 1- and a 2-thread pool (the rows split between threads). On a
+/// loaded machine wall time includes waiting for a core, so read it beside the CPU figures.
+fn bench_wall(c: &mut Criterion) {
+    let cam = SimCamera::new(&SimCameraConfig::default()).expect("camera");
+    let textured = Scene::new(&SceneConfig::default(), 1).expect("scene");
+    let pc = ned_from_camera(&cam, &vehicle(0.5, 0.3, -10.0, 0.0, 0.0, 20.0));
+    let mut g = c.benchmark_group("render_wall");
+    for threads in [1usize, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        let mut r = Renderer::new(&textured, &cam).expect("renderer");
+        let mut rng = Rng::new(1);
+        let mut img = GrayImage::default();
+        g.bench_function(format!("frame_textured_noisy/down_10m/{threads}thread"), |b| {
+            pool.install(|| b.iter(|| r.render(black_box(&pc), &mut rng, &mut img).expect("render")))
+        });
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = wall;
+    config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(3)).warm_up_time(std::time::Duration::from_secs(1));
+    targets = bench_wall
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().with_measurement(ThreadCpu).sample_size(20).measurement_time(std::time::Duration::from_secs(3)).warm_up_time(std::time::Duration::from_secs(1));
     targets = bench
 }
-criterion_main!(benches);
+criterion_main!(benches, wall);

@@ -527,8 +527,8 @@ impl Prism {
         }
         if t_near > 0.0 { Some((t_near, f_near, false)) } else { Some((t_far, f_far, true)) }
     }
-    /// Albedo of a point on the top face (local x, y), or the side albedo.
-    pub(crate) fn face_albedo(&self, face: PrismFace, p_local: [f64; 3]) -> f32 {
+    /// Albedo of a point on the top face (prism-frame x, y), or the side albedo.
+    pub(crate) fn face_albedo(&self, face: PrismFace, p_local: [f64; 2]) -> f32 {
         match face {
             PrismFace::Top => self.board.sample(p_local[1], -p_local[0]).unwrap_or(self.side_albedo),
             _ => self.side_albedo,
@@ -941,11 +941,13 @@ fn fade_out(x: f64, e0: f64, e1: f64) -> f64 {
     1.0 - t * t * (3.0 - 2.0 * t)
 }
 
-/// Weight of a detail of wavelength `lambda_m` for a sample footprint: 1 when it is resolved
-/// (wavelength ≥ 4 footprints), 0 when it would alias (≤ 2 footprints).
+/// Weight of a detail of wavelength `lambda_m` for a sample footprint `fp` given as
+/// `inv_2fp = 1 / (2 fp)`: 1 when it is resolved (wavelength ≥ 4 footprints), 0 when it would
+/// alias (≤ 2 footprints), a smooth step between.
 #[inline]
-fn detail_weight(lambda_m: f64, footprint_m: f64) -> f64 {
-    1.0 - fade_out(lambda_m, 2.0 * footprint_m, 4.0 * footprint_m)
+fn detail_weight(lambda_m: f64, inv_2fp: f64) -> f64 {
+    let t = (lambda_m * inv_2fp - 1.0).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
 }
 
 impl Texture {
@@ -968,17 +970,20 @@ impl Texture {
         let fp = footprint_m.max(1e-4);
         let s = self.seed;
         // material blend: 0 = grass-like, 1 = asphalt/dirt-like
-        let m = value_noise(n / 25.0 + 0.37, e / 25.0 + 0.71, s ^ 1);
+        let m = value_noise(n * (1.0 / 25.0) + 0.37, e * (1.0 / 25.0) + 0.71, s ^ 1);
         let w_asphalt = 1.0 - fade_out(m, 0.4, 0.6);
         // octaves: rotated lattices so that no axis dominates, wavelength ÷2.7 per octave
+        // (multiplications by the reciprocal wavelength: no divisions in the inner loop)
         let mut octs = 0.0;
         let mut lambda = 6.0;
+        let mut inv_lambda = 1.0 / 6.0;
         let mut amp = 0.5;
+        let inv_2fp = 0.5 / fp;
         let (mut x, mut y) = (n, e);
         for k in 0..5u64 {
-            let w = detail_weight(lambda, fp);
+            let w = detail_weight(lambda, inv_2fp);
             if w > 0.0 {
-                let v = value_noise(x / lambda, y / lambda, s.wrapping_add(k * 0x1000_0001));
+                let v = value_noise(x * inv_lambda, y * inv_lambda, s.wrapping_add(k * 0x1000_0001));
                 octs += amp * w * (v - 0.5);
             }
             // rotate by ≈ 37° between octaves
@@ -986,6 +991,7 @@ impl Texture {
             x = xr + 13.7;
             y = yr - 7.3;
             lambda /= 2.7;
+            inv_lambda *= 2.7;
             amp *= 0.62;
         }
         let grass = self.mean * 0.85 * (1.0 + 1.2 * self.contrast * octs);
@@ -994,7 +1000,7 @@ impl Texture {
 
         // blobs, one chance per 3 m cell, entirely inside their cell
         let cell = 3.0;
-        let (icn, ice) = (floor_i64(n / cell), floor_i64(e / cell));
+        let (icn, ice) = (floor_i64(n * (1.0 / 3.0)), floor_i64(e * (1.0 / 3.0)));
         let (cn, ce) = (icn as f64, ice as f64);
         let h = hash2(icn, ice, s ^ 2);
         if unit(h) < self.blob_p {
@@ -1002,11 +1008,15 @@ impl Texture {
             let r = 0.2 + 0.7 * unit(h2);
             let pn = cn * cell + r + (cell - 2.0 * r) * unit(mix64(h2 ^ 1));
             let pe = ce * cell + r + (cell - 2.0 * r) * unit(mix64(h2 ^ 2));
-            let d = ((n - pn) * (n - pn) + (e - pe) * (e - pe)).sqrt();
+            let d2 = (n - pn) * (n - pn) + (e - pe) * (e - pe);
             let edge = fp.max(0.03);
-            let inside = fade_out(d, r - edge / 2.0, r + edge / 2.0);
-            let target = if unit(mix64(h2 ^ 3)) < 0.5 { 0.05 } else { 0.5 };
-            a += (target - a) * inside * 0.8;
+            let r_out = r + edge / 2.0;
+            // beyond the blob's soft edge `inside` is exactly 0: skip the square root
+            if d2 < r_out * r_out {
+                let inside = fade_out(d2.sqrt(), r - edge / 2.0, r_out);
+                let target = if unit(mix64(h2 ^ 3)) < 0.5 { 0.05 } else { 0.5 };
+                a += (target - a) * inside * 0.8;
+            }
         }
 
         // cracks along a level set of a 4 m noise
@@ -1028,17 +1038,21 @@ impl Texture {
             let h2 = mix64(h);
             let len = 0.1 + 0.3 * unit(h2);
             let wid = 0.02 + 0.08 * unit(mix64(h2 ^ 1));
-            let ang = std::f64::consts::PI * unit(mix64(h2 ^ 2));
-            let (sa, ca) = ang.sin_cos();
             let (pn, pe) = (kn + 0.5, ke + 0.5);
             let (dn, de) = (n - pn, e - pe);
-            let u = (dn * ca + de * sa).abs();
-            let v = (-dn * sa + de * ca).abs();
             let edge = fp.max(0.01);
-            let inside = fade_out(u, len / 2.0 - edge / 2.0, len / 2.0 + edge / 2.0)
-                * fade_out(v, wid / 2.0 - edge / 2.0, wid / 2.0 + edge / 2.0);
-            let target = 0.02 + 0.6 * unit(mix64(h2 ^ 3));
-            a += (target - a) * inside;
+            let (u_out, v_out) = (len / 2.0 + edge / 2.0, wid / 2.0 + edge / 2.0);
+            // `inside` is exactly 0 unless |u| < u_out and |v| < v_out, which needs
+            // dn² + de² = u² + v² < u_out² + v_out²: most points skip the sin/cos
+            if dn * dn + de * de < u_out * u_out + v_out * v_out {
+                let ang = std::f64::consts::PI * unit(mix64(h2 ^ 2));
+                let (sa, ca) = ang.sin_cos();
+                let u = (dn * ca + de * sa).abs();
+                let v = (-dn * sa + de * ca).abs();
+                let inside = fade_out(u, len / 2.0 - edge / 2.0, u_out) * fade_out(v, wid / 2.0 - edge / 2.0, v_out);
+                let target = 0.02 + 0.6 * unit(mix64(h2 ^ 3));
+                a += (target - a) * inside;
+            }
         }
         a.clamp(0.0, 1.0) as f32
     }

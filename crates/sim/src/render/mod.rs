@@ -87,8 +87,10 @@ enum Hit {
     Sky,
     /// Ground point (n, e).
     Ground(f64, f64),
-    /// Prism face and the hit point in the prism frame.
-    Prism(PrismFace, [f64; 3]),
+    /// Prism face and the hit point's (x, y) in the prism frame (z is not needed: the top face
+    /// is the only patterned one). Kept to 24 bytes, like `Ground`, because the corner grid
+    /// holds (W+1)·(H+1) hits and is streamed twice per frame.
+    Prism(PrismFace, [f64; 2]),
     /// Nothing visible: buried camera or inside the prism.
     Dark,
 }
@@ -145,7 +147,7 @@ impl FrameGeometry<'_> {
                     }
                     if t < t_ground {
                         let p = o_p + dp * t;
-                        return Hit::Prism(face, [p.x, p.y, p.z]);
+                        return Hit::Prism(face, [p.x, p.y]);
                     }
                 }
             }
@@ -541,7 +543,7 @@ fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4], center_ray: &[f64; 3], t
             let prism = geo.scene.prism()?;
             let light = geo.scene.face_light(face);
             if face != PrismFace::Top {
-                return Some(prism.face_albedo(face, [0.0; 3]) * light);
+                return Some(prism.face_albedo(face, [0.0; 2]) * light);
             }
             let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
             for h in c {
