@@ -82,7 +82,9 @@ pub struct SimCameraConfig {
     pub read_noise_e: f64,
     /// Exposure time (s): the interval motion blur integrates over. Default 0.005 s.
     pub exposure_time_s: f64,
-    /// Number of sub-frame renders averaged for motion blur (1 = no blur). Default 8.
+    /// Largest number of sub-frame renders averaged for motion blur (1 = no blur). The renderer
+    /// uses only as many as the image motion during the exposure needs (sub-frames ≤ 0.25 px
+    /// apart, see `Renderer::motion_blur_samples`): one for a hovering camera. Default 8.
     pub motion_blur_samples: u32,
     /// Frame rate (Hz). Default 20.
     pub frame_rate_hz: f64,

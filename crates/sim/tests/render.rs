@@ -253,6 +253,16 @@ fn motion_blur_averages_the_exposure() {
             .sum()
     };
     assert!(grads(&moved) < grads(&still) * 8 / 10, "blur lowers vertical gradients");
+    // the sub-frame count follows the image motion: none → 1, 18 px → the configured maximum
+    assert_eq!(r.motion_blur_samples(&p0, &p0), 1);
+    assert_eq!(r.motion_blur_samples(&p0, &p1), cam.config().motion_blur_samples as usize);
+    // the bound really bounds: the marker corners' true motion is below it
+    let (c0, c1) = (r.marker_corners_px(&p0).unwrap(), r.marker_corners_px(&p1).unwrap());
+    let true_motion = c0.iter().zip(&c1).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
+    assert!(true_motion > 10.0 && true_motion <= r.image_motion_bound_px(&p0, &p1), "{true_motion}");
+    // a hovering exposure (0.1 m/s of drift over 5 ms = 0.5 mm, at 5 m) needs a single render
+    let p_slow = ned_from_camera(&cam, &vehicle(0.0005, 0.0, -5.0, 0.0, 0.0, 0.0));
+    assert_eq!(r.motion_blur_samples(&p0, &p_slow), 1);
 }
 
 /// The sensor noise has the documented size: shot noise √e plus read noise, through the gamma curve.

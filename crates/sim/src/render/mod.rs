@@ -198,8 +198,14 @@ pub struct Renderer {
     radiance: Vec<f32>,
     /// Accumulator for motion blur.
     accum: Vec<f32>,
+    /// Largest |(x, y)| of a normalised pixel-corner ray: the tangent of the widest field angle.
+    max_ray_slope: f64,
     sensor: Sensor,
 }
+
+/// Largest spacing (px) of image motion between two motion-blur sub-frames: finer than the
+/// anti-aliasing of the edges, so the blur is a smooth smear and not a set of ghost images.
+pub const MAX_BLUR_SAMPLE_SPACING_PX: f64 = 0.25;
 
 fn sample_pattern(n: usize) -> Vec<[f64; 2]> {
     // Fibonacci numbers get the Fibonacci lattice; others the rank-1 lattice with the closest
@@ -251,12 +257,14 @@ impl Renderer {
                 center_rays.push(ray(i as f64, j as f64)?);
             }
         }
+        let max_ray_slope = corner_rays.iter().map(|r| r[0].hypot(r[1])).fold(0.0, f64::max);
         Ok(Self {
             scene: scene.clone(),
             camera: camera.clone(),
             options,
             width: w,
             height: h,
+            max_ray_slope,
             corner_rays,
             center_rays,
             pattern: sample_pattern(options.samples),
@@ -290,9 +298,47 @@ impl Renderer {
         Ok(())
     }
 
-    /// Renders one frame with motion blur: the average of `motion_blur_samples` sub-frames at
-    /// poses interpolated (linearly in position, spherically in attitude) between the camera
-    /// pose at the start and at the end of the exposure.
+    /// An upper bound (px) on how far any visible scene point moves in the image between the
+    /// camera poses `start` and `end`; infinite when the camera is too close to the scene for a
+    /// bound (within 5 cm of the top of the highest object).
+    ///
+    /// For a point at depth Z seen along a normalised ray (x, y) with |(x, y)| ≤ r, a camera
+    /// translation Δp moves it by at most f·|Δp|·(1 + r)/Z pixels and a rotation Δθ by at most
+    /// f·Δθ·(1 + r²). Every surface lies at least h (the camera's height above the highest
+    /// surface: the ground, or the prism's top) away along the ray, so Z ≥ h/√(1 + r²). The
+    /// bound is scaled by 1.25 for lens distortion (which changes the local magnification by far
+    /// less than that for every camera the configuration accepts).
+    pub fn image_motion_bound_px(&self, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>) -> f64 {
+        let model = self.camera.model();
+        let f = model.fx.max(model.fy);
+        let r = self.max_ray_slope;
+        let top_m = self.scene.prism().map_or(0.0, |p| p.height_m);
+        let height_m = -start.translation().z.max(end.translation().z) - top_m;
+        if !(height_m > 0.05) {
+            return f64::INFINITY;
+        }
+        let dp_m = (end.translation() - start.translation()).norm();
+        let dtheta_rad = start.iso.rotation.angle_to(&end.iso.rotation);
+        1.25 * f * (dtheta_rad * (1.0 + r * r) + dp_m * (1.0 + r) * (1.0 + r * r).sqrt() / height_m)
+    }
+
+    /// Number of sub-frames [`Renderer::render_motion`] uses for an exposure from `start` to
+    /// `end`: enough that consecutive sub-frames are at most [`MAX_BLUR_SAMPLE_SPACING_PX`] apart
+    /// in the image, at least 1 (no measurable motion: one render at mid-exposure), at most the
+    /// camera's `motion_blur_samples`.
+    pub fn motion_blur_samples(&self, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>) -> usize {
+        let max = self.camera.config().motion_blur_samples.max(1) as usize;
+        let motion_px = self.image_motion_bound_px(start, end);
+        if !motion_px.is_finite() {
+            return max;
+        }
+        ((motion_px / MAX_BLUR_SAMPLE_SPACING_PX).ceil() as usize).clamp(1, max)
+    }
+
+    /// Renders one frame with motion blur: the average of [`Renderer::motion_blur_samples`]
+    /// sub-frames at poses interpolated (linearly in position, spherically in attitude) between
+    /// the camera pose at the start and at the end of the exposure, each at the centre of its
+    /// share of the exposure.
     pub fn render_motion(
         &mut self,
         start: &Pose<Ned, Camera>,
@@ -300,7 +346,7 @@ impl Renderer {
         rng: &mut Rng,
         out: &mut GrayImage,
     ) -> Result<(), RenderError> {
-        let n = self.camera.config().motion_blur_samples.max(1) as usize;
+        let n = self.motion_blur_samples(start, end);
         let mut accum = std::mem::take(&mut self.accum);
         accum.iter_mut().for_each(|a| *a = 0.0);
         for k in 0..n {
