@@ -200,12 +200,28 @@ pub struct Summary {
     pub frames: usize,
     /// Simulated seconds from the first frame to the end.
     pub sim_time_s: f64,
-    /// Wall-clock seconds of the landing loop (rendering included).
+    /// Wall-clock timing of the run: not a result, so not in `summary.json` (which must be
+    /// bit-identical for the same config and seed) and ignored by `==`; printed on stderr.
+    #[serde(skip)]
+    pub wall: WallClock,
+}
+
+/// Wall-clock seconds spent by one flight. Timing varies from run to run, so two `WallClock`s
+/// always compare equal: comparing flight summaries compares results only.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WallClock {
+    /// The landing loop (rendering included).
     pub wall_s: f64,
-    /// Of which: physics and rendering in the simulator (s).
-    pub wall_render_s: f64,
-    /// Of which: the landing system (detection, pose, estimator, strategy) (s).
-    pub wall_landing_system_s: f64,
+    /// Of which: physics and rendering in the simulator.
+    pub render_s: f64,
+    /// Of which: the landing system (detection, pose, estimator, strategy).
+    pub landing_system_s: f64,
+}
+
+impl PartialEq for WallClock {
+    fn eq(&self, _other: &Self) -> bool {
+        true
+    }
 }
 
 /// Everything a flight produced.
@@ -414,9 +430,7 @@ pub fn fly(
         controller: if opts.gps_baseline { "gps" } else { "vision" },
         frames: mission.frames(),
         sim_time_s: rows.last().map(|r| r.t_s).unwrap_or(0.0) - t_first.unwrap_or(0.0),
-        wall_s,
-        wall_render_s: render_s,
-        wall_landing_system_s: system_s,
+        wall: WallClock { wall_s, render_s, landing_system_s: system_s },
     };
     Ok(FlightResult { summary, rows, annotated, outcome })
 }
@@ -560,7 +574,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         s.setpoints,
         s.detections,
         s.frames,
-        s.wall_s
+        s.wall.wall_s
     );
     Ok(if s.landed { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
