@@ -1,5 +1,5 @@
 //! Annotation drawing on an RGB canvas: anti-aliasing-free lines, crosses, polygons, a small
-//! 3×5 pixel font (digits, a few letters and signs) and pose axes. Used by `touchdown detect
+//! 3×5 pixel font (digits, the Latin letters A–Z in capitals, and common signs) and pose axes. Used by `touchdown detect
 //! --annotate` and reusable by any command that writes a diagnostic image.
 //!
 //! Coordinates are pixels in OpenCV's pixel-centre convention (pixel (0, 0) is centred at
@@ -34,7 +34,7 @@ pub struct Canvas {
 
 /// 3×5 glyphs, one row per byte (3 low bits, MSB = left column).
 fn glyph(c: char) -> Option<[u8; 5]> {
-    Some(match c {
+    Some(match c.to_ascii_uppercase() {
         '0' => [0b111, 0b101, 0b101, 0b101, 0b111],
         '1' => [0b010, 0b110, 0b010, 0b010, 0b111],
         '2' => [0b111, 0b001, 0b111, 0b100, 0b111],
@@ -50,12 +50,37 @@ fn glyph(c: char) -> Option<[u8; 5]> {
         ':' => [0b000, 0b010, 0b000, 0b010, 0b000],
         '=' => [0b000, 0b111, 0b000, 0b111, 0b000],
         '#' => [0b101, 0b111, 0b101, 0b111, 0b101],
-        'x' | 'X' => [0b101, 0b101, 0b010, 0b101, 0b101],
-        'y' | 'Y' => [0b101, 0b101, 0b010, 0b010, 0b010],
-        'z' | 'Z' => [0b111, 0b001, 0b010, 0b100, 0b111],
-        'i' | 'I' => [0b111, 0b010, 0b010, 0b010, 0b111],
-        'd' | 'D' => [0b110, 0b101, 0b101, 0b101, 0b110],
-        'm' | 'M' => [0b101, 0b111, 0b111, 0b101, 0b101],
+        'A' => [0b010, 0b101, 0b111, 0b101, 0b101],
+        'B' => [0b110, 0b101, 0b110, 0b101, 0b110],
+        'C' => [0b011, 0b100, 0b100, 0b100, 0b011],
+        'D' => [0b110, 0b101, 0b101, 0b101, 0b110],
+        'E' => [0b111, 0b100, 0b110, 0b100, 0b111],
+        'F' => [0b111, 0b100, 0b110, 0b100, 0b100],
+        'G' => [0b011, 0b100, 0b101, 0b101, 0b011],
+        'H' => [0b101, 0b101, 0b111, 0b101, 0b101],
+        'I' => [0b111, 0b010, 0b010, 0b010, 0b111],
+        'J' => [0b001, 0b001, 0b001, 0b101, 0b010],
+        'K' => [0b101, 0b101, 0b110, 0b101, 0b101],
+        'L' => [0b100, 0b100, 0b100, 0b100, 0b111],
+        'M' => [0b101, 0b111, 0b111, 0b101, 0b101],
+        'N' => [0b110, 0b101, 0b101, 0b101, 0b101],
+        'O' => [0b010, 0b101, 0b101, 0b101, 0b010],
+        'P' => [0b110, 0b101, 0b110, 0b100, 0b100],
+        'Q' => [0b010, 0b101, 0b101, 0b110, 0b011],
+        'R' => [0b110, 0b101, 0b110, 0b101, 0b101],
+        'S' => [0b011, 0b100, 0b010, 0b001, 0b110],
+        'T' => [0b111, 0b010, 0b010, 0b010, 0b010],
+        'U' => [0b101, 0b101, 0b101, 0b101, 0b111],
+        'V' => [0b101, 0b101, 0b101, 0b101, 0b010],
+        'W' => [0b101, 0b101, 0b111, 0b111, 0b101],
+        'X' => [0b101, 0b101, 0b010, 0b101, 0b101],
+        'Y' => [0b101, 0b101, 0b010, 0b010, 0b010],
+        'Z' => [0b111, 0b001, 0b010, 0b100, 0b111],
+        '+' => [0b000, 0b010, 0b111, 0b010, 0b000],
+        '/' => [0b001, 0b001, 0b010, 0b100, 0b100],
+        '(' => [0b010, 0b100, 0b100, 0b100, 0b010],
+        ')' => [0b010, 0b001, 0b001, 0b001, 0b010],
+        '%' => [0b101, 0b001, 0b010, 0b100, 0b101],
         ' ' => [0; 5],
         _ => return None,
     })
@@ -215,5 +240,21 @@ mod tests {
         let png = c.encode_png().unwrap();
         let back = image::load_from_memory(&png).unwrap().to_rgb8();
         assert_eq!(back.get_pixel(10, 5).0, GREEN);
+    }
+
+    #[test]
+    fn font_covers_letters_digits_and_glyphs_are_distinct() {
+        let chars: Vec<char> = ('A'..='Z').chain('0'..='9').chain("-.:=#+/()%".chars()).collect();
+        let mut seen = std::collections::HashMap::new();
+        for &c in &chars {
+            let g = glyph(c).unwrap_or_else(|| panic!("no glyph for {c:?}"));
+            assert!(g.iter().all(|row| row >> 3 == 0), "{c:?} is wider than 3 columns");
+            if let Some(other) = seen.insert(g, c) {
+                panic!("{c:?} and {other:?} share a glyph");
+            }
+        }
+        // lower case draws as upper case; unknown characters are gaps, not panics
+        assert_eq!(glyph('h'), glyph('H'));
+        assert_eq!(glyph('\u{e9}'), None);
     }
 }
