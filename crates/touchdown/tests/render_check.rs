@@ -4,20 +4,11 @@
 //! reference rendering). Skips with a message when the peers venv is absent (CI installs it).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+#[path = "../../../tools/testkit/peers_python.rs"]
+mod peers_python;
+use peers_python::peers_python;
 use std::path::PathBuf;
 use std::process::Command;
-
-fn peers_python() -> Option<PathBuf> {
-    let p = std::env::var_os("TOUCHDOWN_PEERS_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.peers-venv/bin/python"));
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: peers venv not found at {}, run bash ../shared/peers/setup.sh .peers-venv", p.display());
-        None
-    }
-}
 
 #[test]
 fn opencv_agrees_with_the_renderer() {

@@ -4,6 +4,9 @@
 #![allow(clippy::unwrap_used)] // tests: a panic is the failure report
 #![allow(clippy::excessive_precision)] // literals copied verbatim from the files they check
 
+#[path = "../../../tools/testkit/peers_python.rs"]
+mod peers_python;
+use peers_python::peers_python;
 use std::path::PathBuf;
 use touchdown_vision::camera::CameraModel;
 use touchdown_vision::camera_file::*;
@@ -182,18 +185,6 @@ fn syntax_errors_have_line_numbers_and_garbage_is_not_a_camera() {
     assert_eq!(field_of(&parse_camera_file(&ros).unwrap_err()), "distortion_model");
     let ros = write_ros_yaml(&paper_camera(), "x").replace("rows: 3\n  cols: 4", "rows: 3\n  cols: 3");
     assert!(parse_camera_file(&ros).is_err(), "projection_matrix with 12 values declared 3×3");
-}
-
-fn peers_python() -> Option<PathBuf> {
-    let p = std::env::var_os("TOUCHDOWN_PEERS_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.peers-venv/bin/python"));
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: peers venv not found at {}, run bash ../shared/peers/setup.sh .peers-venv", p.display());
-        None
-    }
 }
 
 /// OpenCV's own reader (cv2.FileStorage) reads our OpenCV file and our ROS file (plain YAML maps)
