@@ -129,8 +129,9 @@ mod tests {
     }
 
     proptest! {
+        // roll and yaw stay 0.04 rad inside ±π, where the wrap would make the round trip ambiguous
         #[test]
-        fn euler_round_trip(roll in -3.14f64..3.14, pitch in -1.5f64..1.5, yaw in -3.14f64..3.14) {
+        fn euler_round_trip(roll in -3.1f64..3.1, pitch in -1.5f64..1.5, yaw in -3.1f64..3.1) {
             let e = EulerZyx::new(roll, pitch, yaw);
             let back = EulerZyx::from_matrix(&e.matrix());
             prop_assert!((back.roll_rad - roll).abs() < 1e-9);

@@ -59,10 +59,11 @@ impl GrayImage {
     }
     /// Sets pixel (x, y); ignored outside the image.
     pub fn set(&mut self, x: usize, y: usize, v: u8) {
-        if x < self.width && y < self.height {
-            if let Some(p) = self.data.get_mut(y * self.width + x) {
-                *p = v;
-            }
+        if x < self.width
+            && y < self.height
+            && let Some(p) = self.data.get_mut(y * self.width + x)
+        {
+            *p = v;
         }
     }
     /// Row `y`.

@@ -106,6 +106,7 @@ impl MountChain {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use crate::pose::Vector;
