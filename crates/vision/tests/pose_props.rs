@@ -51,7 +51,7 @@ proptest! {
     #[test]
     fn exact_corners_recover_the_pose_and_relabelling_turns_it(
         cam_i in 0usize..2, x in -0.5f64..0.5, y in -0.4f64..0.4, dist_m in 0.5f64..25.0,
-        tilt in 0.0f64..1.2, axis in 0.0f64..6.283, spin in 0.0f64..6.283, side_m in 0.2f64..1.5,
+        tilt in 0.0f64..1.2, axis in 0.0f64..std::f64::consts::TAU, spin in 0.0f64..std::f64::consts::TAU, side_m in 0.2f64..1.5,
     ) {
         let cam = cameras()[cam_i];
         let (rot, t) = pose(x, y, dist_m, tilt, axis, spin);
@@ -80,7 +80,7 @@ proptest! {
     #[test]
     fn refine_returns_to_the_truth_from_a_perturbed_start(
         cam_i in 0usize..2, x in -0.4f64..0.4, y in -0.3f64..0.3, dist_m in 0.5f64..10.0,
-        tilt in 0.1f64..1.2, axis in 0.0f64..6.283, spin in 0.0f64..6.283,
+        tilt in 0.1f64..1.2, axis in 0.0f64..std::f64::consts::TAU, spin in 0.0f64..std::f64::consts::TAU,
         dr in prop::array::uniform3(-0.02f64..0.02), dt in prop::array::uniform3(-0.02f64..0.02),
     ) {
         let cam = cameras()[cam_i];
