@@ -163,52 +163,82 @@ fn overshoot_and_final(cfg: VehicleConfig) -> (f64, f64, f64) {
 fn final_approach_stops_at_the_target() {
     let (past, stop, last) = overshoot_and_final(ideal_config());
     eprintln!("final approach (PX4 defaults): overshoot {past:.3} m, stop at {stop:.3} m, after 30 s {last:.3} m");
-    // With PX4's defaults the vehicle arrives long: MPC_XY_VEL_D_ACC acts on the measured
-    // acceleration (PX4 PositionControl: − D·v̇), so during a 3 m/s² brake it opposes the
-    // feed-forward with 0.2·3 = 0.6 m/s², which the P path (1.8) only balances with ≈0.33 m/s of
-    // velocity error. The first stop is therefore ≈0.4 m past the target (bound 0.5 m), not within
-    // 0.3 m as an ideal tracker would; the position loop then brings it back within 5 cm.
-    assert!(past < 0.5, "overshoot {past}");
-    // (the first stop is the overshoot's turning point)
-    assert!(stop <= past + 0.01, "first stop {stop} m from the target");
+    // PX4 ends a goto on the speed limit of `computeMaxSpeedFromDistance` (a brake delayed by
+    // 2a/j): from cruise it starts slowing 11.7 m out, brakes at most ≈1.6 m/s² and creeps onto
+    // the target at v ≈ (j/2a)·d, so the setpoint never overshoots and its deceleration at the end
+    // is small. MPC_XY_VEL_D_ACC acts on the measured acceleration (PX4 PositionControl: − D·v̇)
+    // and makes the vehicle lag behind the braking setpoint by D·a/(K_v·K_p) — under 0.1 m at
+    // 1.6 m/s², a few cm at the end: the spec of issue 5, a stop within 0.3 m of the target.
+    assert!(past < 0.3, "overshoot {past}");
+    // the first instant below 5 cm/s once within 0.5 m of the target: it creeps to a stop, also
+    // within 0.3 m (on the near side or at the overshoot's turning point)
+    assert!(stop < 0.3, "first stop {stop} m from the target");
     // 30 s after the goto (≈18 s after arrival): settled (the trajectory is exact; what remains is
     // the integrator's drag compensation unwinding)
     assert!(last < 0.05, "settled {last} m from the target");
 
-    // the mechanism, isolated: without the D term the vehicle stops within 0.3 m of the target
+    // the mechanism: with a time-optimal stop (full 3 m/s² to the end) the D term's lag was
+    // 0.2·3/(1.8·0.95) ≈ 0.35 m at the target; with PX4's profile there is little deceleration
+    // left at the end, so D no longer decides the stop: with D = 0 it is within a few cm too (the
+    // D term now mostly damps the velocity loop)
     let mut cfg = ideal_config();
     cfg.px4.mpc_xy_vel_d_acc = 0.0;
     let (past_no_d, _, _) = overshoot_and_final(cfg);
     eprintln!("final approach (MPC_XY_VEL_D_ACC = 0): overshoot {past_no_d:.3} m");
     assert!(past_no_d < 0.3, "overshoot without D {past_no_d}");
-    assert!(past_no_d < past, "the D term is what makes the overshoot");
+    // 0.1 m: a third of the old D-induced lag, so the test fails if D again dominates the stop
+    assert!((past - past_no_d).abs() < 0.1, "D changes the stop by {} m", past - past_no_d);
+}
+
+/// A 170° turn while hovering: (max vehicle yaw rate °/s, max setpoint rate °/s, max heading lag
+/// behind the setpoint °, final yaw rad, yaw 1 s after the command rad).
+fn turn_170(cfg: VehicleConfig) -> (f64, f64, f64, f64, f64) {
+    let mut v = airborne(cfg, 3, 10.0);
+    v.goto_ned(&Vector3::new(0.0, 0.0, -10.0), Some(170f64.to_radians())).expect("goto");
+    let s = record(&mut v, 8.0);
+    let max_rate = s.iter().map(|x| x.yaw_rate.abs()).fold(0.0, f64::max).to_degrees();
+    let max_sp_rate =
+        s.windows(2).map(|w| wrap_pi(w[1].yaw_sp - w[0].yaw_sp).abs() / DT).fold(0.0, f64::max).to_degrees();
+    let max_lag = s.iter().map(|x| wrap_pi(x.yaw_sp - x.yaw).abs()).fold(0.0, f64::max).to_degrees();
+    (max_rate, max_sp_rate, max_lag, v.truth().attitude.yaw_rad, s[99].yaw)
 }
 
 #[test]
 fn yaw_rate_is_limited_by_mpc_yawrauto_max() {
     let cfg = ideal_config();
-    let max_deg = cfg.px4.mpc_yawrauto_max;
-    let mut v = airborne(cfg, 3, 10.0);
-    // turn by 170° (shortest way) while hovering
-    v.goto_ned(&Vector3::new(0.0, 0.0, -10.0), Some(170f64.to_radians())).expect("goto");
-    let s = record(&mut v, 8.0);
-    let max_rate = s.iter().map(|x| x.yaw_rate.abs()).fold(0.0, f64::max).to_degrees();
+    let prm = cfg.px4.clone();
+    let max_deg = prm.mpc_yawrauto_max;
+    let (max_rate, max_sp_rate, max_lag, yaw, yaw_1s) = turn_170(cfg.clone());
+    eprintln!("yaw: max rate {max_rate:.2} °/s, setpoint {max_sp_rate:.2} °/s (limit {max_deg}), lag {max_lag:.2}°");
     // the setpoint moves at most at MPC_YAWRAUTO_MAX (ramped at MPC_YAWRAUTO_ACC), exactly
-    let max_sp_rate =
-        s.windows(2).map(|w| wrap_pi(w[1].yaw_sp - w[0].yaw_sp).abs() / DT).fold(0.0, f64::max).to_degrees();
     assert!(max_sp_rate <= max_deg + 1e-6, "yaw setpoint rate {max_sp_rate} °/s");
-    // the vehicle follows with the yaw loop's tracking error, which overshoots the rate by about
-    // 10 %: MC_YAWRATE_P 0.2 on a 1.7 N·m unit torque and I_zz 0.055 kg·m² make a ≈6 rad/s rate
-    // loop, so the heading lags the ramp and MC_YAW_P then adds to the feed-forward; bound 15 %
-    assert!(max_rate <= max_deg * 1.15, "yaw rate {max_rate} °/s");
+    // The vehicle exceeds it by the catch-up of its heading lag. PX4 feeds the setpoint's yaw
+    // *rate* forward but no yaw acceleration: while the rate ramps up at MPC_YAWRAUTO_ACC the rate
+    // loop (MC_YAWRATE_P 0.2 on a 1.7 N·m unit torque, I_zz 0.055 kg·m²: τ ≈ 0.16 s) falls behind
+    // and the heading lags the setpoint by ≈ ψ̈/(ω_r·MC_YAW_P) ≈ 3.5°; the attitude loop then
+    // commands ff + MC_YAW_P·lag (PX4 divides MC_YAW_P by MC_YAW_WEIGHT, which cancels the weight
+    // on small errors), so the rate setpoint peaks at MPC_YAWRAUTO_MAX + MC_YAW_P·lag. Bound: that,
+    // with the lag measured in this flight, and the lag itself small or the bound says nothing.
+    assert!(max_lag < 5.0, "heading lag {max_lag}°");
+    let bound = max_deg + prm.mc_yaw_p * max_lag;
+    assert!(max_rate <= bound, "yaw rate {max_rate} °/s > {bound} °/s");
     // and it does turn at that rate: 170° at 45 °/s takes 3.8 s
     assert!(max_rate > max_deg * 0.95, "yaw rate {max_rate} °/s");
-    let yaw = v.truth().attitude.yaw_rad;
     // the yaw loop settles within 1° after 8 s
     assert!(wrap_pi(yaw - 170f64.to_radians()).abs() < 1f64.to_radians(), "yaw {}", yaw.to_degrees());
     // a rate limit, not a step: 1 s after the command the heading has turned less than 45°
-    assert!(s[99].yaw.abs() < 45f64.to_radians(), "yaw after 1 s {}", s[99].yaw.to_degrees());
-    eprintln!("yaw: max rate {max_rate:.2} °/s, setpoint {max_sp_rate:.2} °/s (limit {max_deg})");
+    assert!(yaw_1s.abs() < 45f64.to_radians(), "yaw after 1 s {}", yaw_1s.to_degrees());
+
+    // the mechanism, isolated: the lag is proportional to the yaw acceleration of the setpoint, so
+    // a 4× gentler MPC_YAWRAUTO_ACC leaves about a quarter of it and the vehicle within 5 % of the
+    // limit (4× gentler: 15 °/s² instead of 60)
+    let mut gentle = cfg;
+    gentle.px4.mpc_yawrauto_acc = prm.mpc_yawrauto_acc / 4.0;
+    let (rate_g, _, lag_g, _, _) = turn_170(gentle);
+    eprintln!("yaw, MPC_YAWRAUTO_ACC / 4: max rate {rate_g:.2} °/s, lag {lag_g:.2}°");
+    // 0.15–0.35: a quarter, with room for the damping and integrator terms that do not scale
+    assert!((0.15..0.35).contains(&(lag_g / max_lag)), "lag {lag_g}° vs {max_lag}°");
+    assert!(rate_g <= max_deg * 1.05, "yaw rate {rate_g} °/s with a gentle ramp");
 }
 
 #[test]
@@ -339,19 +369,22 @@ fn pursue(beta_deg: f64, radial_m: f64, seed: u64) -> (f64, f64, f64, f64, Vec<V
 
 #[test]
 fn spin_when_biased_gotos_are_reissued_every_second() {
-    // β_θ = −4° with the estimate 0.5 m beyond the pad: each goto points past the pad and a little
+    // β_θ = −4° with the estimate β_r beyond the pad: each goto points past the pad and a little
     // to the side; PX4 never resets the trajectory between gotos, so the vehicle cannot settle and
-    // circles the pad — the paper's inter-waypoint noise spin effect
-    let (path, straight, winding, r_mean, _) = pursue(-4.0, 0.5, 11);
+    // swings around the pad — the paper's inter-waypoint noise spin effect. β_r = 1 m: PX4's
+    // planner approaches a target d away at only ≈ (j/2a)·d, so with the 0.5 m of the first
+    // version of this test (written for a time-optimal planner) the vehicle covers ≈ 0.15 m per
+    // 1-s goto and jitters within ≈ 0.17 m of the pad (path 3.4× straight) instead of swinging
+    let (path, straight, winding, r_mean, _) = pursue(-4.0, 1.0, 11);
     eprintln!(
-        "spin β_θ −4°, β_r 0.5 m: path {path:.1} m vs straight {straight:.1} m, winding {winding:.0}°, orbit r {r_mean:.2} m"
+        "spin β_θ −4°, β_r 1 m: path {path:.1} m vs straight {straight:.1} m, winding {winding:.0}°, orbit r {r_mean:.2} m"
     );
     assert!(winding.abs() > 180.0 * 5.0, "winding {winding}°");
     assert!(path > 5.0 * straight, "path {path} vs {straight}");
     // it orbits rather than converging: it stays near the radial bias from the pad
     assert!(r_mean > 0.2, "mean distance {r_mean}");
     // the sense of the rotation is set by the sign of β_θ
-    let (_, _, winding_pos, _, _) = pursue(4.0, 0.5, 11);
+    let (_, _, winding_pos, _, _) = pursue(4.0, 1.0, 11);
     assert!(winding.signum() != winding_pos.signum(), "winding {winding} vs {winding_pos} for +4°");
 }
 
@@ -359,8 +392,9 @@ fn spin_when_biased_gotos_are_reissued_every_second() {
 fn bearing_bias_alone_converges_nearly_straight() {
     // A constant rotation of the target about the vehicle by itself is a pursuit at a constant
     // angle: a logarithmic spiral whose winding is tan(4°)·ln(r0/r) ≈ 0.07 rad per e-fold of
-    // distance. The vehicle reaches the pad almost straight and then holds it within the GPS
-    // error; the spin needs the estimate to lie beyond the pad (previous test).
+    // distance (measured in `bearing_bias_alone_turns_the_approach_into_a_log_spiral`). Its path
+    // is only 1/cos 4° longer than straight: the vehicle reaches the pad almost straight and then
+    // holds it within the GPS error; the spin needs the estimate to lie beyond the pad.
     let (_, straight, _, r_mean, traj) = pursue(-4.0, 0.0, 11);
     // path of the approach only (until within 0.5 m of the pad)
     let mut approach = 0.0;
@@ -376,6 +410,80 @@ fn bearing_bias_alone_converges_nearly_straight() {
     assert!(approach < 1.05 * straight, "approach {approach} vs straight {straight}");
     let bound = VehicleConfig::default().nav.horizontal_error_bound_m();
     assert!(r_mean < bound, "mean distance {r_mean} > GPS error bound {bound}");
+}
+
+/// The approach from (10, 10, −20) with gotos re-issued every second towards the pad as seen with
+/// a bearing bias `beta_deg` alone (no radial bias), in calm air with a perfect estimate, so that
+/// only the geometry and the flight stack act. Returns the true NE position at each goto (every
+/// 1 s) until the vehicle is within 1 m of the pad.
+fn approach_positions(beta_deg: f64) -> Vec<Vector2<f64>> {
+    let mut v = airborne(ideal_config(), 11, 20.0);
+    v.goto_ned(&Vector3::new(10.0, 10.0, -20.0), None).expect("goto");
+    v.step(20.0);
+    let mut out = Vec::new();
+    for _ in 0..60 {
+        let p = v.truth().p_ned_m.xy();
+        out.push(p);
+        if p.norm() < 1.0 {
+            break;
+        }
+        let target = biased_sighting_ne(&v.estimate().p_ned_m.xy(), &p, &Vector2::zeros(), beta_deg.to_radians(), 0.0);
+        v.goto_ned(&Vector3::new(target.x, target.y, -20.0), None).expect("goto");
+        v.step(1.0);
+    }
+    out
+}
+
+/// Bearing of the vehicle seen from the pad, NED compass sense (atan2(E, N)): its total change
+/// along a track sampled finely enough that each step turns by less than 180°.
+fn bearing_change_rad(track: &[Vector2<f64>]) -> f64 {
+    track.windows(2).map(|w| wrap_pi(w[1].y.atan2(w[1].x) - w[0].y.atan2(w[0].x))).sum()
+}
+
+#[test]
+fn bearing_bias_alone_turns_the_approach_into_a_log_spiral() {
+    // Pursuit with the aim rotated by a constant δ = β_θ: r' = −v·cos δ, r·φ' = −v·sin δ (φ the
+    // compass bearing of the vehicle seen from the pad, δ positive from North towards East), so
+    // dφ/d(ln r) = tan δ: a logarithmic spiral, turning by −tan δ · ln(r0/r) whatever the speed.
+    let minus = approach_positions(-4.0);
+    let control = approach_positions(0.0);
+    let plus = approach_positions(4.0);
+    let w_minus = bearing_change_rad(&minus).to_degrees();
+    let w_control = bearing_change_rad(&control).to_degrees();
+    let w_plus = bearing_change_rad(&plus).to_degrees();
+    let (r0, r_end) = (minus[0].norm(), minus[minus.len() - 1].norm());
+    let log_spiral = (-(-4f64).to_radians().tan() * (r0 / r_end).ln()).to_degrees();
+    // The gotos are discrete: for a whole second the vehicle flies towards a *fixed* point, offset
+    // from the pad by 2·r_k·sin(δ/2) ≈ r_k·δ, so the angle under which it misses the pad grows as
+    // r_k/r during the second and the bearing turns by ≈ tan δ·(r_k/r_{k+1} − 1) per goto instead
+    // of tan δ·ln(r_k/r_{k+1}). At cruise (5 m per goto from 14 m) that matters: the prediction
+    // for straight flight to each fixed goto target, from the measured positions at each goto:
+    let mut discrete = 0.0;
+    for w in minus.windows(2) {
+        let (p, next) = (w[0], w[1]);
+        let target = p + nalgebra::Rotation2::new((-4f64).to_radians()) * -p;
+        let q = p + (target - p).normalize() * (next - p).norm();
+        discrete += wrap_pi(q.y.atan2(q.x) - p.y.atan2(p.x));
+    }
+    let discrete = discrete.to_degrees();
+    eprintln!(
+        "log spiral: r {r0:.2} → {r_end:.2} m in {} gotos; bearing turns {w_minus:.2}° (β_θ −4°), {w_plus:.2}° (+4°), \
+         {w_control:.3}° (control); log-spiral prediction {log_spiral:.2}°, discrete-goto prediction {discrete:.2}°",
+        minus.len() - 1
+    );
+    // the control run flies straight: calm air and a perfect estimate leave only round-off
+    assert!(w_control.abs() < 0.1, "control run turned {w_control}°");
+    // −4° turns the bearing clockwise seen from above (compass-positive), as the geometry says;
+    // +4° mirrors it (the start lies on the NE diagonal; 0.5° for the quad-x airframe, whose
+    // arms are not symmetric about the diagonal)
+    assert!(w_minus > 0.0 && w_plus < 0.0, "{w_minus}°, {w_plus}°");
+    assert!((w_minus + w_plus).abs() < 0.5, "not mirror-symmetric: {w_minus}° vs {w_plus}°");
+    // a spiral, not a straight line: at least the continuous log spiral's turn, far above the
+    // control's
+    assert!(w_minus >= log_spiral, "turned {w_minus}° < log-spiral {log_spiral}°");
+    // and explained by the discrete gotos to within 40 %: the rest is the trajectory's velocity,
+    // which PX4 carries over from one goto's line to the next and so lags each re-aim
+    assert!((1.0..1.4).contains(&(w_minus / discrete)), "turned {w_minus}° vs discrete-goto prediction {discrete}°");
 }
 
 #[test]

@@ -217,7 +217,11 @@ impl AttitudeController {
             qe = UnitQuaternion::new_unchecked(-qe.into_inner());
         }
         let eq = 2.0 * qe.imag();
-        let mut rate = Vector3::new(prm.mc_roll_p * eq.x, prm.mc_pitch_p * eq.y, prm.mc_yaw_p * eq.z);
+        // PX4 (`AttitudeControl::setProportionalGain`) divides the yaw gain by the yaw weight, which
+        // cancels the weight's rescaling of the yaw error: for small errors the yaw loop has gain
+        // MC_YAW_P, the weight only shapes how large tilt and yaw errors combine
+        let yaw_p = if yw > 1e-4 { prm.mc_yaw_p / yw } else { prm.mc_yaw_p };
+        let mut rate = Vector3::new(prm.mc_roll_p * eq.x, prm.mc_pitch_p * eq.y, yaw_p * eq.z);
         // yaw-rate feed-forward, expressed in body axes
         let ff_body = q.inverse() * Vector3::new(0.0, 0.0, sp.yaw_rate_radps);
         rate += ff_body;

@@ -145,6 +145,25 @@ pub fn max_speed_to_stop_mps(distance_m: f64, a: f64, j: f64, final_speed_mps: f
     dv + final_speed_mps.max(0.0)
 }
 
+/// PX4's speed limit towards a point `distance_m` ahead that is to be passed at `final_speed_mps`
+/// (PX4 `math::trajectory::computeMaxSpeedFromDistance`, own implementation of its equation).
+///
+/// PX4 does not plan the time-optimal stop of [`max_speed_to_stop_mps`]: it assumes a braking
+/// phase at constant acceleration `a` that only starts after a delay of `2a/j` (the time to swing
+/// the acceleration from +a to −a at jerk `j`), `v_f² = v² − 2a·(d − v·2a/j)`, solved for v:
+/// `v = ½(−b + √(b² + 8ad + 4v_f²))` with `b = 4a²/j`. The setpoint it gives is conservative
+/// (it starts slowing 11.7 m before the target from 5 m/s with the defaults, where a time-optimal
+/// stop needs 6.0 m) and near the target it falls linearly with the distance, `v ≈ (j/2a)·d`, so
+/// the jerk-limited trajectory that follows it creeps onto the target (time constant 2a/j = 1.5 s)
+/// instead of braking hard at the end. That gentle end is what keeps the vehicle's tracking lag
+/// small at the stop.
+pub fn px4_max_speed_from_distance_mps(distance_m: f64, a: f64, j: f64, final_speed_mps: f64) -> f64 {
+    let vf = final_speed_mps.max(0.0);
+    let b = 4.0 * a * a / j;
+    let c = -2.0 * a * distance_m.max(0.0) - vf * vf;
+    (0.5 * (-b + (b * b - 4.0 * c).sqrt())).max(vf)
+}
+
 /// Velocity setpoint (m/s, signed along the axis towards the target) for an axis at `dist_m`
 /// (signed: positive = target ahead) from its target with velocity `v` and acceleration `a`.
 ///
@@ -284,15 +303,10 @@ impl PositionSmoothing {
         let p_ne = Vector2::new(sp.p_ned_m.x, sp.p_ned_m.y);
         let dist_xy = (target_ne - p_ne).norm();
         let dz = target_ned_m.z - sp.p_ned_m.z;
-        // horizontal speed along the line: cruise, limited by the distance to stop
-        let v_xy = approach_velocity_mps(
-            dist_xy,
-            self.along.v,
-            self.along.a,
-            lim.xy_accel_mps2,
-            lim.jerk_mps3,
-            lim.xy_speed_mps,
-        );
+        // horizontal speed along the line: cruise, limited as PX4 limits it by the distance left
+        // (PositionSmoothing::_getMaxXYSpeed: from the trajectory's position, final speed 0)
+        let v_xy =
+            lim.xy_speed_mps.min(px4_max_speed_from_distance_mps(dist_xy, lim.xy_accel_mps2, lim.jerk_mps3, 0.0));
         // vertical
         let (vz_sp, az_max) = match vz_override_mps {
             Some(vz) => (vz, if vz >= 0.0 { lim.down_accel_mps2 } else { lim.up_accel_mps2 }),
@@ -386,6 +400,25 @@ mod tests {
     }
 
     #[test]
+    fn px4_speed_limit_solves_the_delayed_brake() {
+        // v_f² = v² − 2a·(d − v·2a/j) at the returned speed, and the two limits of the formula:
+        // far away ≈ √(2ad) − 2a²/j, close by ≈ (j/2a)·d
+        let (a, j) = (3.0, 4.0);
+        for &(d, vf) in &[(0.01, 0.0), (0.5, 0.0), (11.666_666_666_666_666, 0.0), (40.0, 0.0), (10.0, 2.0)] {
+            let v = px4_max_speed_from_distance_mps(d, a, j, vf);
+            let residual = vf * vf - (v * v - 2.0 * a * (d - v * 2.0 * a / j));
+            assert!(residual.abs() < 1e-9, "d {d}: v {v}, residual {residual}");
+        }
+        // 5 m/s (MPC_XY_CRUISE) is allowed from 11.67 m on: 5² + 9·5 = 70 = 2·3·d
+        assert!((px4_max_speed_from_distance_mps(70.0 / 6.0, a, j, 0.0) - 5.0).abs() < 1e-12);
+        let near = px4_max_speed_from_distance_mps(1e-4, a, j, 0.0);
+        assert!((near / 1e-4 - j / (2.0 * a)).abs() < 1e-4, "{near}");
+        // never below the final speed, and zero at the target
+        assert_eq!(px4_max_speed_from_distance_mps(0.0, a, j, 0.0), 0.0);
+        assert_eq!(px4_max_speed_from_distance_mps(0.0, a, j, 1.5), 1.5);
+    }
+
+    #[test]
     fn straight_line_stops_at_target() {
         let lim = SmoothingLimits {
             xy_speed_mps: 5.0,
@@ -400,11 +433,16 @@ mod tests {
         let mut p = PositionSmoothing::at_rest(&Vector3::new(0.0, 0.0, -10.0));
         let target = Vector3::new(30.0, 40.0, -10.0);
         let mut vmax: f64 = 0.0;
-        for _ in 0..3000 {
+        let dir = target.xy().normalize();
+        // 40 s: 10 s of flight, then PX4's creep onto the target (time constant 2a/j = 1.5 s down
+        // to 5 cm, then MPC_XY_TRAJ_P = 0.5/s down to the 0.1 mm snap) takes about 20 s more
+        for _ in 0..4000 {
             let sp = p.update(&target, None, &lim, 0.01);
             let vh = sp.v_ned_mps.x.hypot(sp.v_ned_mps.y);
             vmax = vmax.max(vh);
             assert!(sp.a_ned_mps2.x.hypot(sp.a_ned_mps2.y) <= 3.0 + 1e-9);
+            // the setpoint itself never passes the target (float round-off only)
+            assert!((sp.p_ned_m - target).xy().dot(&dir) <= 1e-9, "{sp:?}");
         }
         let sp = p.setpoint();
         assert!((sp.p_ned_m - target).norm() < 1e-9, "{:?} {:?}", sp, p);
