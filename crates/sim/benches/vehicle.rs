@@ -8,6 +8,8 @@
 //! `iter_custom`, because the shared 2-core machine runs at high load and wall time would measure
 //! the scheduler; one thread, so this is one core's speed.
 
+#![allow(clippy::expect_used)] // a failed set-up is the benchmark failing
+
 use std::hint::black_box;
 use std::time::Duration;
 

@@ -546,8 +546,7 @@ fn invalid_config_names_the_field() {
     cfg.px4.mpc_xy_cruise = f64::NAN;
     let e = SimVehicle::new(cfg, 1).expect_err("NaN cruise");
     assert!(e.to_string().contains("MPC_XY_CRUISE"), "{e}");
-    let mut cfg = VehicleConfig::default();
-    cfg.physics_rate_hz = 100.0;
+    let cfg = VehicleConfig { physics_rate_hz: 100.0, ..VehicleConfig::default() };
     let e = SimVehicle::new(cfg, 1).expect_err("100 Hz physics");
     assert!(e.to_string().contains("physics_rate_hz"), "{e}");
 }

@@ -125,11 +125,11 @@ impl Mixer {
     pub fn wrench(&self, thrust_n: &[f64; 4]) -> WrenchCommand {
         let mut m = Vector3::zeros();
         let mut t = 0.0;
-        for i in 0..4 {
-            t += thrust_n[i];
-            m.x += -self.positions_m[i][1] * thrust_n[i];
-            m.y += self.positions_m[i][0] * thrust_n[i];
-            m.z += self.yaw_dir[i] * self.yaw_coeff_m * thrust_n[i];
+        for ((&f, pos), dir) in thrust_n.iter().zip(&self.positions_m).zip(&self.yaw_dir) {
+            t += f;
+            m.x += -pos[1] * f;
+            m.y += pos[0] * f;
+            m.z += dir * self.yaw_coeff_m * f;
         }
         WrenchCommand { thrust_n: t, moment_body_nm: m }
     }

@@ -396,10 +396,11 @@ impl FlightStack {
             };
         }
 
-        if let Mode::Takeoff { target_ned_m, .. } = self.mode {
-            if self.traj_reached_z(&target_ned_m) && (est.p_ned_m.z - target_ned_m.z).abs() < NAV_MC_ALT_RAD_M {
-                self.mode = Mode::Loiter { target_ned_m };
-            }
+        if let Mode::Takeoff { target_ned_m, .. } = self.mode
+            && self.traj_reached_z(&target_ned_m)
+            && (est.p_ned_m.z - target_ned_m.z).abs() < NAV_MC_ALT_RAD_M
+        {
+            self.mode = Mode::Loiter { target_ned_m };
         }
         if self.landed {
             self.landed_since_s = Some(t_s);

@@ -267,7 +267,7 @@ impl SimVehicle {
     /// One physics step.
     pub fn step_once(&mut self) {
         let dt = self.dt_s;
-        if self.steps % self.ctrl_every == 0 {
+        if self.steps.is_multiple_of(self.ctrl_every) {
             let ctrl_dt = dt * self.ctrl_every as f64;
             self.errors.step(ctrl_dt);
             self.refresh_estimate();
@@ -332,10 +332,10 @@ impl SimVehicle {
     }
 
     fn check_goto(&self, yaw_rad: Option<f64>) -> Result<(), AutopilotError> {
-        if let Some(y) = yaw_rad {
-            if !y.is_finite() {
-                return Err(AutopilotError::InvalidArgument { what: "goto yaw", detail: format!("{y} is not finite") });
-            }
+        if let Some(y) = yaw_rad
+            && !y.is_finite()
+        {
+            return Err(AutopilotError::InvalidArgument { what: "goto yaw", detail: format!("{y} is not finite") });
         }
         if !self.stack.armed() {
             return Err(AutopilotError::Denied { command: "DO_REPOSITION", reason: "vehicle is disarmed".into() });

@@ -152,8 +152,8 @@ fn ned(table: &toml::Table, i: usize, key: &str) -> Result<[f64; 3]> {
         }
         out[k] = x;
     }
-    for k in 0..2 {
-        in_range(i, &format!("{key}[{k}]"), out[k], -10_000.0, 10_000.0)?;
+    for (k, &x) in out.iter().take(2).enumerate() {
+        in_range(i, &format!("{key}[{k}]"), x, -10_000.0, 10_000.0)?;
     }
     if out[2] > -1.0 {
         bail!(
@@ -351,7 +351,7 @@ impl Flight {
             self.v.run_until(self.next_log_s);
             self.record()?;
             self.next_log_s = self.rows.len() as f64 * self.log_dt_s;
-            if self.rows.len() % 20 == 0 {
+            if self.rows.len().is_multiple_of(20) {
                 self.progress.set_message(format!("t = {:7.1} s  {}", self.v.time_s(), self.step_label));
             }
         }
