@@ -101,7 +101,7 @@ pub struct MarkerObservation {
     pub camera_from_marker: Pose<Camera, Marker>,
     /// RMS reprojection error of the chosen pose (px).
     pub reprojection_error_px: f64,
-    /// Ratio of the reprojection errors of the rejected to the chosen IPPE solution (≥ 1; close
-    /// to 1 means the planar pose is ambiguous).
+    /// Ratio of the larger to the smaller reprojection error of the two IPPE solutions (≥ 1;
+    /// close to 1 means the image alone cannot tell the planar poses apart), whichever was chosen.
     pub ambiguity_ratio: f64,
 }

@@ -20,7 +20,7 @@ use std::collections::VecDeque;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use touchdown_core::euler::{EulerZyx, wrap_pi};
-use touchdown_core::frames::{Body, Marker, Ned};
+use touchdown_core::frames::{Body, Camera, Marker, Ned};
 use touchdown_core::geodesy::{GeodesyError, Geodetic, LocalNed, helipad_azimuth_rad};
 use touchdown_core::messages::{MarkerObservation, NavState};
 use touchdown_core::mount::MountChain;
@@ -28,6 +28,7 @@ use touchdown_core::pose::{Pose, Rotation, Vector};
 
 use crate::correction::CorrectionModel;
 use crate::filter::PadMeasurement;
+use crate::front::PoseSelection;
 
 /// The helipad's context information (the paper's Lib, Id, MS) and the estimator's timing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -49,6 +50,11 @@ pub struct EstimatorConfig {
     pub max_extrapolation_s: f64,
     /// Reject poses whose IPPE ambiguity ratio is below this (1 = accept all). Default 1.
     pub min_ambiguity_ratio: f64,
+    /// How the vision front end chooses between the two IPPE poses (TOML table
+    /// `pose_selection = { rule = "ground_prior", max_deviation_deg = 30.0 }` or
+    /// `{ rule = "lowest_error" }`). Default: the ground-normal prior, 30°
+    /// ([`crate::front::PoseSelection`]).
+    pub pose_selection: PoseSelection,
 }
 
 impl Default for EstimatorConfig {
@@ -61,6 +67,7 @@ impl Default for EstimatorConfig {
             history_s: 2.0,
             max_extrapolation_s: 0.05,
             min_ambiguity_ratio: 1.0,
+            pose_selection: PoseSelection::default(),
         }
     }
 }
@@ -228,6 +235,10 @@ impl Estimator {
                 return Err(EstimateError::Invalid { field, detail: format!("must be ≥ 0, got {v}") });
             }
         }
+        config
+            .pose_selection
+            .validate()
+            .map_err(|e| EstimateError::Invalid { field: "pose_selection", detail: e.to_string() })?;
         if let Some(c) = &correction {
             c.validate().map_err(|e| EstimateError::Invalid { field: "correction", detail: e.to_string() })?;
         }
@@ -269,12 +280,31 @@ impl Estimator {
         }
     }
 
+    /// The helipad's normal (the marker's z axis, up) in the camera frame at the image time of a
+    /// frame stamped `t_frame_s` (nav state interpolated as for [`Estimator::estimate`]), or
+    /// `None` when the history does not cover that time: the prior [`crate::front::ArucoFront`]
+    /// uses to choose between the two IPPE poses. See [`ground_normal_in_camera`].
+    pub fn ground_normal_camera(&self, t_frame_s: f64) -> Option<Vector<Camera>> {
+        let nav = self.history.at(t_frame_s - self.config.latency_s, self.config.max_extrapolation_s).ok()?;
+        Some(ground_normal_in_camera(&nav, &self.mount))
+    }
+
     /// The estimate from one observation of the helipad in a frame stamped `t_frame_s`.
     pub fn estimate(&self, t_frame_s: f64, obs: &MarkerObservation) -> Result<HelipadEstimate, EstimateError> {
         let t_image = t_frame_s - self.config.latency_s;
         let nav = self.history.at(t_image, self.config.max_extrapolation_s)?;
         estimate_with_nav(&nav, t_image, obs, &self.mount, self.correction.as_ref())
     }
+}
+
+/// The normal of flat, level ground (NED up, (0, 0, −1)) in the camera frame for the attitude of
+/// `nav` and the camera `mount`: where a helipad lying on the ground points its z axis. Its errors
+/// are the attitude error of the navigation estimate and the mount's misalignment (degrees), and
+/// the slope of the ground under the pad.
+pub fn ground_normal_in_camera(nav: &NavState, mount: &MountChain) -> Vector<Camera> {
+    let ned_from_body: Rotation<Ned, Body> = nav.attitude.rotation();
+    let ned_from_camera: Rotation<Ned, Camera> = ned_from_body * mount.body_from_camera().rotation();
+    ned_from_camera.inverse() * Vector::<Ned>::new(0.0, 0.0, -1.0)
 }
 
 /// The Fig. 5 chain for one observation and a given navigation state (no history): the

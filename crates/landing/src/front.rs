@@ -1,14 +1,95 @@
 //! The vision front end of Fig. 5 on the `touchdown-vision` stack: ArUco detection, then IPPE
 //! pose of each identified marker with the (believed) camera model and the marker size.
+//!
+//! # Choosing between the two IPPE poses
+//! A planar square seen in perspective has two poses that explain its corners (mirror images of
+//! each other about the line of sight). For a large, oblique marker the wrong one reprojects
+//! badly; for a small or distant marker seen nearly head-on both reproject within the corner
+//! noise, and the lowest reprojection error (OpenCV's `solvePnP` choice, IPPE's `best`) picks
+//! the wrong one on a large fraction of frames. The landing system knows more than the image: the
+//! helipad lies flat on the ground, so its normal in the camera frame follows from the navigation
+//! attitude and the camera mount ([`crate::mission::ViewPrior`]). With
+//! [`PoseSelection::GroundPrior`] (the default) the rule is:
+//!
+//! 1. no prior (no navigation state at the image time): IPPE's `best`;
+//! 2. otherwise the solution whose normal makes the smaller angle with the prior, provided that
+//!    angle is at most `max_deviation_deg`;
+//! 3. when both normals are farther than that from the prior, the prior contradicts the image
+//!    (the marker is not lying on level ground, or the attitude or mount is badly wrong): the
+//!    prior is not trusted and IPPE's `best` is kept; such frames are counted
+//!    ([`ArucoFront::prior_conflicts`]).
+//!
+//! Where IPPE is unambiguous the right pose both reprojects best and lies near the prior, so the
+//! two rules agree; they differ only where the image alone cannot decide.
 
+use serde::{Deserialize, Serialize};
 use touchdown_core::image::GrayImage;
 use touchdown_core::messages::MarkerObservation;
 use touchdown_vision::camera::CameraModel;
 use touchdown_vision::detect::{ArucoDetector, DetectorParams};
 use touchdown_vision::dictionary::Dictionary;
-use touchdown_vision::pose::solve_square;
+use touchdown_vision::pose::{PlanarPose, SquarePose, solve_square};
 
-use crate::mission::{FrontError, MarkerFront};
+use crate::mission::{FrontError, MarkerFront, ViewPrior};
+
+/// How the front end chooses between the two IPPE poses of a marker (see the module docs).
+#[derive(Copy, Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "rule", deny_unknown_fields)]
+pub enum PoseSelection {
+    /// The lowest reprojection error (IPPE's `best`, OpenCV's choice), whatever the prior.
+    LowestError,
+    /// The pose whose marker normal is closest to the ground normal of the [`ViewPrior`], within
+    /// `max_deviation_deg`; IPPE's `best` when there is no prior or both poses are farther.
+    GroundPrior {
+        /// Largest angle between a pose's marker normal and the prior for the prior to decide
+        /// (degrees). Default 30: the prior's own error is the attitude error of the estimate
+        /// (≈ 1°), the mount misalignment (a few degrees) and the slope under the pad (a pad on
+        /// ground sloping more than ≈ 10° is not a landing site); the remaining margin covers the
+        /// pose noise of the right solution for a far marker (measured up to ≈ 20° for a 14 px
+        /// marker at 20 m, tests/sim_land_pose_ambiguity.rs), while the wrong solution lies at
+        /// about twice the line-of-sight angle on the other side.
+        max_deviation_deg: f64,
+    },
+}
+
+impl Default for PoseSelection {
+    fn default() -> Self {
+        PoseSelection::GroundPrior { max_deviation_deg: 30.0 }
+    }
+}
+
+impl PoseSelection {
+    /// Checks the parameters (a finite angle in [0, 180] degrees).
+    pub fn validate(&self) -> Result<(), FrontError> {
+        match *self {
+            PoseSelection::LowestError => Ok(()),
+            PoseSelection::GroundPrior { max_deviation_deg: d } => {
+                if d.is_finite() && (0.0..=180.0).contains(&d) {
+                    Ok(())
+                } else {
+                    Err(FrontError(format!("pose selection: max_deviation_deg must be in [0, 180], got {d}")))
+                }
+            }
+        }
+    }
+
+    /// The chosen pose of `pose` given the prior, and whether the prior was in conflict with both
+    /// solutions (rule 3 of the module docs).
+    pub fn choose<'a>(&self, pose: &'a SquarePose, prior: &ViewPrior) -> (&'a PlanarPose, bool) {
+        let (PoseSelection::GroundPrior { max_deviation_deg }, Some(n)) = (*self, prior.ground_normal_camera) else {
+            return (&pose.best, false);
+        };
+        let norm = n.norm();
+        if !(norm.is_finite() && norm > 0.0) {
+            return (&pose.best, false);
+        }
+        let chosen = pose.closest_to_normal(&n.v);
+        let normal = touchdown_vision::rodrigues::matrix_from_rvec(&chosen.rvec).column(2).into_owned();
+        // cosine comparison: angle ≤ max ⇔ cos(angle) ≥ cos(max) (both normals unit after scaling)
+        let cos = normal.dot(&n.v) / (normal.norm() * norm);
+        if cos >= max_deviation_deg.to_radians().cos() { (chosen, false) } else { (&pose.best, true) }
+    }
+}
 
 /// Detection + pose with the workspace's own detector and IPPE solver.
 #[derive(Debug)]
@@ -16,13 +97,19 @@ pub struct ArucoFront {
     detector: ArucoDetector<'static>,
     camera: CameraModel,
     marker_size_m: f64,
+    selection: PoseSelection,
     /// Markers whose pose failed (degenerate corners...), counted for diagnostics.
     pose_failures: u64,
+    /// Markers for which the prior chose IPPE's alternative over its `best`.
+    prior_overrides: u64,
+    /// Markers for which both poses were too far from the prior (rule 3).
+    prior_conflicts: u64,
 }
 
 impl ArucoFront {
     /// A front end for dictionary `dictionary` (OpenCV name, e.g. `5x5_1000`), markers of side
-    /// `marker_size_m`, seen through `camera` (the calibration the landing system believes).
+    /// `marker_size_m`, seen through `camera` (the calibration the landing system believes), with
+    /// the default [`PoseSelection`].
     pub fn new(
         dictionary: &str,
         params: DetectorParams,
@@ -34,32 +121,68 @@ impl ArucoFront {
         if !(marker_size_m.is_finite() && marker_size_m > 0.0) {
             return Err(FrontError(format!("marker size must be a positive length, got {marker_size_m} m")));
         }
-        Ok(Self { detector, camera, marker_size_m, pose_failures: 0 })
+        Ok(Self {
+            detector,
+            camera,
+            marker_size_m,
+            selection: PoseSelection::default(),
+            pose_failures: 0,
+            prior_overrides: 0,
+            prior_conflicts: 0,
+        })
+    }
+    /// The same front end with another pose selection rule.
+    pub fn with_pose_selection(mut self, selection: PoseSelection) -> Result<Self, FrontError> {
+        selection.validate()?;
+        self.selection = selection;
+        Ok(self)
+    }
+    /// The pose selection rule.
+    pub fn pose_selection(&self) -> PoseSelection {
+        self.selection
     }
     /// Markers identified whose pose could not be solved, so far.
     pub fn pose_failures(&self) -> u64 {
         self.pose_failures
     }
+    /// Markers for which the prior chose IPPE's alternative over its `best`, so far.
+    pub fn prior_overrides(&self) -> u64 {
+        self.prior_overrides
+    }
+    /// Markers for which both IPPE poses were farther from the prior than allowed, so far (IPPE's
+    /// `best` was kept).
+    pub fn prior_conflicts(&self) -> u64 {
+        self.prior_conflicts
+    }
 }
 
 impl MarkerFront for ArucoFront {
-    fn observe(&mut self, image: &GrayImage) -> Result<Vec<MarkerObservation>, FrontError> {
+    fn observe(&mut self, image: &GrayImage, prior: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError> {
         if image.width() == 0 || image.height() == 0 {
             return Ok(Vec::new());
         }
-        let markers = self.detector.detect(image).map_err(|e| FrontError(e.to_string()))?.to_vec();
+        let markers = self.detector.detect(image).map_err(|e| FrontError(e.to_string()))?;
         let mut out = Vec::with_capacity(markers.len());
         for m in markers {
             match solve_square(&m.corners_px, self.marker_size_m, &self.camera) {
-                Ok(p) => out.push(MarkerObservation {
-                    id: m.id,
-                    corners_px: m.corners_px,
-                    camera_from_marker: p.best.camera_from_marker(),
-                    reprojection_error_px: p.best.reprojection_error_px,
-                    // the vision crate reports best/alternative in [0, 1]; the message type
-                    // carries alternative/best ≥ 1
-                    ambiguity_ratio: if p.ambiguity_ratio > 0.0 { 1.0 / p.ambiguity_ratio } else { f64::INFINITY },
-                }),
+                Ok(p) => {
+                    let (chosen, conflict) = self.selection.choose(&p, prior);
+                    if conflict {
+                        self.prior_conflicts += 1;
+                    } else if !std::ptr::eq(chosen, &p.best) {
+                        self.prior_overrides += 1;
+                    }
+                    out.push(MarkerObservation {
+                        id: m.id,
+                        corners_px: m.corners_px,
+                        camera_from_marker: chosen.camera_from_marker(),
+                        reprojection_error_px: chosen.reprojection_error_px,
+                        // the vision crate reports best/alternative in [0, 1]; the message type
+                        // carries the larger over the smaller error (≥ 1), whichever was chosen:
+                        // how clearly the image alone separates the two poses
+                        ambiguity_ratio: if p.ambiguity_ratio > 0.0 { 1.0 / p.ambiguity_ratio } else { f64::INFINITY },
+                    });
+                }
                 Err(_) => self.pose_failures += 1,
             }
         }

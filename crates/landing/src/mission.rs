@@ -6,8 +6,10 @@
 //! [`FrameSource`] until the vehicle has landed, the controller gave up, or a time limit passed.
 //! The same loop flies the simulator and a real PX4: only the trait objects differ.
 
+use touchdown_core::frames::Camera;
 use touchdown_core::image::GrayImage;
 use touchdown_core::messages::{Frame, LandedState, MarkerObservation, NavState};
+use touchdown_core::pose::Vector;
 use touchdown_core::seams::{Autopilot, AutopilotError, FrameSource, FrameSourceError};
 
 use crate::baseline::GpsBaseline;
@@ -16,8 +18,26 @@ use crate::strategy::{AbortReason, Command, Phase, Strategy, StrategyError, Stra
 
 /// Marker detection and pose for one image: the vision front end of Fig. 5.
 pub trait MarkerFront {
-    /// The markers seen in `image`, each with its pose in the camera frame.
-    fn observe(&mut self, image: &GrayImage) -> Result<Vec<MarkerObservation>, FrontError>;
+    /// The markers seen in `image`, each with its pose in the camera frame. `prior` is what the
+    /// vehicle knows about the view before looking (see [`ViewPrior`]); a front end may ignore it.
+    fn observe(&mut self, image: &GrayImage, prior: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError>;
+}
+
+/// What the vehicle knows about a view before looking at the image.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct ViewPrior {
+    /// The helipad's normal (up, away from the ground: the marker's z axis) in the camera frame at
+    /// the image time, from the navigation attitude and the (believed) camera mount, unit length;
+    /// `None` when no navigation state covers the image time. See
+    /// [`Estimator::ground_normal_camera`].
+    pub ground_normal_camera: Option<Vector<Camera>>,
+}
+
+impl ViewPrior {
+    /// No prior knowledge.
+    pub fn none() -> Self {
+        Self::default()
+    }
 }
 
 /// The vision front end failed on an image (not "no marker", which is an empty list).
@@ -137,6 +157,15 @@ impl Mission {
     pub fn frames(&self) -> usize {
         self.frames
     }
+    /// Whether the next frame's image will be looked at: false for the GPS baseline and once the
+    /// vision strategy has handed over to the autopilot's land mode (or aborted). A frame source
+    /// that can skip producing images (a simulator) need not render them then.
+    pub fn needs_images(&self) -> bool {
+        match &self.controller {
+            Controller::Vision(s) => !s.phase().is_some_and(|p| p.is_final()),
+            Controller::Gps(_) => false,
+        }
+    }
 
     /// One frame's work (see the module docs).
     pub fn on_frame(
@@ -160,8 +189,10 @@ impl Mission {
         let command = match &mut self.controller {
             Controller::Gps(b) => b.update(nav.t_s, &nav)?,
             Controller::Vision(s) => {
+                // same condition as `needs_images`
                 if !s.phase().is_some_and(|p| p.is_final()) {
-                    match front.observe(&frame.image) {
+                    let prior = ViewPrior { ground_normal_camera: self.estimator.ground_normal_camera(frame.t_s) };
+                    match front.observe(&frame.image, &prior) {
                         Ok(obs) => report.observations = obs,
                         Err(e) => report.problem = Some(e.to_string()),
                     }

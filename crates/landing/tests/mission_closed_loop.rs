@@ -18,7 +18,7 @@ use touchdown_core::mount::MountChain;
 use touchdown_core::pose::{Pose, Rotation};
 use touchdown_core::seams::{Autopilot, AutopilotError, FrameSource, FrameSourceError};
 use touchdown_landing::estimator::{Estimator, EstimatorConfig};
-use touchdown_landing::mission::{Controller, FrontError, MarkerFront, Mission, MissionOutcome, fly};
+use touchdown_landing::mission::{Controller, FrontError, MarkerFront, Mission, MissionOutcome, ViewPrior, fly};
 use touchdown_landing::strategy::{Command, Strategy, StrategyConfig};
 
 struct State {
@@ -119,7 +119,7 @@ impl FrameSource for Shared {
 
 /// Perfect vision: the pad's pose in the camera, from the true state, whenever it is below 25 m.
 impl MarkerFront for Shared {
-    fn observe(&mut self, _: &GrayImage) -> Result<Vec<MarkerObservation>, FrontError> {
+    fn observe(&mut self, _: &GrayImage, _: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError> {
         let s = self.0.borrow();
         if -s.p.z > 25.0 {
             return Ok(Vec::new());

@@ -26,7 +26,7 @@ use touchdown_landing::estimator::Estimator;
 use touchdown_landing::filter::FilterKind;
 use touchdown_landing::front::ArucoFront;
 use touchdown_landing::metrics::{TrajectorySample, landing_metrics, t_land_index, t_start_index};
-use touchdown_landing::mission::{Controller, FrameReport, MarkerFront, Mission, MissionOutcome};
+use touchdown_landing::mission::{Controller, FrameReport, MarkerFront, Mission, MissionOutcome, ViewPrior};
 use touchdown_landing::strategy::{Command, Descent, Strategy};
 use touchdown_sim::camera::SimCamera;
 use touchdown_sim::scene::Scene;
@@ -256,6 +256,7 @@ impl MarkerFront for Blind {
     fn observe(
         &mut self,
         _: &touchdown_core::image::GrayImage,
+        _: &ViewPrior,
     ) -> Result<Vec<touchdown_core::messages::MarkerObservation>, touchdown_landing::mission::FrontError> {
         Ok(Vec::new())
     }
@@ -314,6 +315,7 @@ pub fn fly(
                 *believed.model(),
                 cfg.landing.estimator.marker_size_m,
             )
+            .and_then(|f| f.with_pose_selection(cfg.landing.estimator.pose_selection))
             .context("landing.estimator")?,
         )
     };
@@ -337,6 +339,9 @@ pub fn fly(
         let t_system = Instant::now();
         let report = mission.on_frame(&mut world, &frame, front.as_mut()).context("landing loop")?;
         system_s += t_system.elapsed().as_secs_f64();
+        // frames nobody will look at (after the hand-over to land mode, or an abort) carry no
+        // image: the render noise stream only feeds images, so the flight itself is unchanged
+        world.set_render_images(mission.needs_images());
         let s = world.truth();
         let t0 = *t_first.get_or_insert(frame.t_s);
         if let Some(Command::Goto(g)) = report.command {
@@ -383,6 +388,7 @@ pub fn fly(
         if let Some(o) = mission.outcome(&report.nav) {
             // a landed vehicle: log 10 more frames on the ground for the accuracy metric
             if o.landed() {
+                world.set_render_images(false);
                 for _ in 0..10 {
                     let f = world.render_next().context("rendering")?;
                     let s = world.truth();

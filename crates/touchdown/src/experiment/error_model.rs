@@ -32,7 +32,7 @@ use touchdown_core::seams::Autopilot;
 use touchdown_landing::correction::{BiasStatistic, CorrectionFit, CorrectionModel, FitOptions, FitSample, fit};
 use touchdown_landing::estimator::Estimator;
 use touchdown_landing::front::ArucoFront;
-use touchdown_landing::mission::MarkerFront;
+use touchdown_landing::mission::{MarkerFront, ViewPrior};
 use touchdown_sim::camera::SimCamera;
 use touchdown_sim::scene::Scene;
 use touchdown_sim::vehicle::SimVehicle;
@@ -149,6 +149,7 @@ pub fn hover(cfg: &SimLandConfig, commanded_ned_m: &Vector3<f64>, samples: usize
         *believed.model(),
         cfg.landing.estimator.marker_size_m,
     )
+    .and_then(|f| f.with_pose_selection(cfg.landing.estimator.pose_selection))
     .context("landing.estimator")?;
     let mut out = Vec::with_capacity(samples);
     let max_frames = 2 * samples + 100;
@@ -158,7 +159,8 @@ pub fn hover(cfg: &SimLandConfig, commanded_ned_m: &Vector3<f64>, samples: usize
         frames += 1;
         let nav = world.nav().context("nav")?;
         estimator.push_nav(nav);
-        let obs = front.observe(&frame.image).map_err(|e| anyhow::anyhow!("detector: {e}"))?;
+        let prior = ViewPrior { ground_normal_camera: estimator.ground_normal_camera(frame.t_s) };
+        let obs = front.observe(&frame.image, &prior).map_err(|e| anyhow::anyhow!("detector: {e}"))?;
         // a frame whose nav state cannot be interpolated is skipped, as in the landing loop
         if let Ok(Some(est)) = estimator.process(frame.t_s, &obs) {
             out.push(HoverSample {
