@@ -189,3 +189,87 @@ impl MarkerFront for ArucoFront {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+    use touchdown_core::pose::Vector;
+
+    use super::*;
+
+    /// A pose whose marker normal (z axis in the camera) is tilted `deg` from the camera's −z
+    /// (a level pad seen straight down) about the camera x axis.
+    fn pose(deg: f64, err_px: f64) -> PlanarPose {
+        PlanarPose {
+            rvec: Vector3::new((180.0 - deg).to_radians(), 0.0, 0.0),
+            tvec: Vector3::new(0.0, 0.0, 20.0),
+            reprojection_error_px: err_px,
+        }
+    }
+
+    fn square(best_deg: f64, alt_deg: f64) -> SquarePose {
+        SquarePose { best: pose(best_deg, 0.10), alternative: pose(alt_deg, 0.11), ambiguity_ratio: 0.1 / 0.11 }
+    }
+
+    fn down() -> ViewPrior {
+        ViewPrior { ground_normal_camera: Some(Vector::new(0.0, 0.0, -2.0)) }
+    }
+
+    #[test]
+    fn without_a_prior_or_with_lowest_error_best_is_kept() {
+        let p = square(25.0, -2.0);
+        let (c, conflict) = PoseSelection::default().choose(&p, &ViewPrior::none());
+        assert_eq!((*c, conflict), (p.best, false));
+        let (c, conflict) = PoseSelection::LowestError.choose(&p, &down());
+        assert_eq!((*c, conflict), (p.best, false));
+        // a non-finite prior is no prior
+        let nan = ViewPrior { ground_normal_camera: Some(Vector::new(f64::NAN, 0.0, -1.0)) };
+        assert_eq!(PoseSelection::default().choose(&p, &nan), (&p.best, false));
+    }
+
+    #[test]
+    fn the_prior_picks_the_pose_closer_to_the_ground_normal() {
+        // best tilted 25°, alternative 2° the other way: the prior picks the alternative
+        let p = square(25.0, -2.0);
+        let (c, conflict) = PoseSelection::default().choose(&p, &down());
+        assert_eq!((*c, conflict), (p.alternative, false));
+        // and keeps best when best is the closer one
+        let p = square(3.0, -28.0);
+        assert_eq!(PoseSelection::default().choose(&p, &down()), (&p.best, false));
+    }
+
+    #[test]
+    fn both_far_from_the_prior_keeps_best_and_reports_a_conflict() {
+        // 31° and 40° off, beyond the default 30°: the prior is not trusted
+        let p = square(40.0, -31.0);
+        let (c, conflict) = PoseSelection::default().choose(&p, &down());
+        assert_eq!((*c, conflict), (p.best, true));
+        // with a wider bound the closer one (31°) is taken
+        let wide = PoseSelection::GroundPrior { max_deviation_deg: 35.0 };
+        assert_eq!(wide.choose(&p, &down()), (&p.alternative, false));
+    }
+
+    #[test]
+    fn invalid_bounds_are_refused() {
+        for d in [f64::NAN, -1.0, 181.0, f64::INFINITY] {
+            assert!(PoseSelection::GroundPrior { max_deviation_deg: d }.validate().is_err(), "{d}");
+        }
+        assert!(PoseSelection::GroundPrior { max_deviation_deg: 0.0 }.validate().is_ok());
+    }
+
+    #[test]
+    fn pose_selection_reads_from_toml() {
+        #[derive(Deserialize)]
+        struct W {
+            s: PoseSelection,
+        }
+        let w: W = toml::from_str("s = { rule = \"ground_prior\", max_deviation_deg = 20.0 }")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(w.s, PoseSelection::GroundPrior { max_deviation_deg: 20.0 });
+        let w: W = toml::from_str("s = { rule = \"lowest_error\" }").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(w.s, PoseSelection::LowestError);
+        // a misspelt field is an error, not a silent default
+        assert!(toml::from_str::<W>("s = { rule = \"ground_prior\", max_deviaton_deg = 20.0 }").is_err());
+        assert!(toml::from_str::<W>("s = { rule = \"closest\" }").is_err());
+    }
+}
