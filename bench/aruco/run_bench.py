@@ -145,6 +145,8 @@ def main():
     ap.add_argument("--results", default="bench/RESULTS.md")
     ap.add_argument("--json-out", default="bench/aruco/results.json")
     ap.add_argument("--rounds", type=int, default=2, help="alternating timing rounds; per-frame minimum is kept")
+    ap.add_argument("--only", default="", help="comma-separated substrings of detector names to run (development runs; "
+                    "with it nothing is written unless --results/--json-out are given explicitly)")
     args = ap.parse_args()
     idx = json.load(open(os.path.join(args.data, "index.json")))
     frames = idx["frames"]
@@ -154,6 +156,9 @@ def main():
         "OpenCV default (NONE)": lambda: run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_NONE),
         "OpenCV SUBPIX": lambda: run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_SUBPIX),
     }
+    if args.only:
+        keep = [k for k in makers if any(s.strip() and s.strip() in k for s in args.only.split(","))]
+        makers = {k: makers[k] for k in keep}
     # The machine is shared: the detectors run in alternating rounds and each frame keeps its
     # fastest time over the rounds (detections are identical between rounds: both are deterministic).
     runs = {}
@@ -166,6 +171,10 @@ def main():
                 for f, v in r.items():
                     runs[k][f]["elapsed_ms"] = min(runs[k][f]["elapsed_ms"], v["elapsed_ms"])
     evs = {k: evaluate(frames, v) for k, v in runs.items()}
+    if args.only:
+        for k, ev in evs.items():
+            print(k, json.dumps({x: ev[x] for x in ("recall", "recall_all", "fp_scene", "fp_empty", "err", "time")}))
+        return
     n_scene = sum(f["kind"] == "scene" for f in frames)
     n_empty = sum(f["kind"] == "empty" for f in frames)
     n_clean = sum(f["kind"] == "clean" for f in frames)

@@ -8,7 +8,8 @@ mod detect_support;
 use criterion::{Criterion, criterion_group, criterion_main};
 use detect_support::*;
 use std::hint::black_box;
-use touchdown_vision::detect::threshold::{Integral, threshold_padded};
+use touchdown_vision::detect::runs::{Components, follow_outer};
+use touchdown_vision::detect::threshold::{RowSums, threshold_streaming};
 use touchdown_vision::detect::{ArucoDetector, CornerRefinement, DetectorParams, contours};
 use touchdown_vision::dictionary::Dictionary;
 
@@ -39,27 +40,43 @@ fn frames() -> (touchdown_core::image::GrayImage, touchdown_core::image::GrayIma
 
 fn stages(c: &mut Criterion) {
     let (clean, cluttered) = frames();
-    let mut integral = Integral::default();
-    c.bench_function("integral 640x480", |b| b.iter(|| integral.compute(black_box(&cluttered))));
-    integral.compute(&cluttered);
+    let mut sums = RowSums::default();
     let mut bin = Vec::new();
-    for win in [3usize, 13, 23] {
+    for win in [3usize, 7, 13, 23] {
         c.bench_function(&format!("threshold w{win} 640x480"), |b| {
-            b.iter(|| threshold_padded(black_box(&cluttered), &integral, win, 7, &mut bin))
+            b.iter(|| threshold_streaming(black_box(&cluttered), win, 7, &mut sums, &mut bin))
         });
     }
     let mut points = Vec::new();
+    let mut comps = Components::default();
     for (name, img) in [("clean", &clean), ("cluttered", &cluttered)] {
-        let mut integral = Integral::default();
-        integral.compute(img);
-        for win in [3usize, 23] {
-            threshold_padded(img, &integral, win, 7, &mut bin);
+        for win in [3usize, 7, 23] {
+            threshold_streaming(img, win, 7, &mut sums, &mut bin);
             let template = bin.clone();
-            c.bench_function(&format!("trace borders w{win} {name}"), |b| {
+            c.bench_function(&format!("trace all borders (Suzuki) w{win} {name}"), |b| {
                 b.iter(|| {
                     bin.copy_from_slice(&template);
                     let mut n = 0usize;
                     contours::trace_borders(&mut bin, 642, 482, 2561, &mut points, |p, _| n += p.len());
+                    black_box(n)
+                })
+            });
+            c.bench_function(&format!("label components w{win} {name}"), |b| {
+                b.iter(|| {
+                    comps.label(black_box(&template), 642, 482);
+                    black_box(comps.iter(642).count())
+                })
+            });
+            c.bench_function(&format!("label + follow candidate outer borders w{win} {name}"), |b| {
+                b.iter(|| {
+                    comps.label(black_box(&template), 642, 482);
+                    let mut n = 0usize;
+                    for (start, st) in comps.iter(642) {
+                        if 2 * (st.x_max - st.x_min + st.y_max - st.y_min) >= 19 && st.holes() > 0 {
+                            follow_outer(&template, 642, start, 2560, &mut points);
+                            n += points.len();
+                        }
+                    }
                     black_box(n)
                 })
             });

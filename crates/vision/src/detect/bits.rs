@@ -75,7 +75,8 @@ pub fn extract_cells(
             let u = (x as f64 + 0.5) * inv;
             let Some([px, py]) = h.apply([u, v]) else { return false };
             let Some(val) = bilinear(img, px, py) else { return false };
-            samples.push(val.round().clamp(0.0, 255.0) as u8);
+            // bilinear values lie in [0, 255]: adding ½ and truncating rounds half up without libm
+            samples.push((val + 0.5).clamp(0.0, 255.0) as u8);
         }
     }
     cells.clear();

@@ -130,10 +130,11 @@ fn follow(labels: &mut [u8], pw: usize, start: usize, from: usize, max_points: u
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn padded(w: usize, h: usize, mut fg: impl FnMut(usize, usize) -> bool) -> Vec<u8> {
+    /// A zero-framed binary image of `w × h` pixels, foreground where `fg` says.
+    pub(crate) fn padded(w: usize, h: usize, mut fg: impl FnMut(usize, usize) -> bool) -> Vec<u8> {
         let mut v = vec![0u8; (w + 2) * (h + 2)];
         for y in 0..h {
             for x in 0..w {

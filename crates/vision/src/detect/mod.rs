@@ -1,9 +1,12 @@
 //! ArUco marker detection (the paper's Sec. 2.1, following OpenCV's `ArucoDetector`).
 //!
 //! Pipeline, per frame:
-//! 1. one integral image; adaptive mean threshold (inverted, constant C) at each window size
-//!    `adaptive_thresh_win_size_min..=max` step `step` ([`threshold`]);
-//! 2. border following on each binary image ([`contours`]), every outer and hole border;
+//! 1. adaptive mean threshold (inverted, constant C) at each window size
+//!    `adaptive_thresh_win_size_min..=max` step `step`, from running row sums ([`threshold`]);
+//! 2. connected components of each binary image by run-length labelling ([`runs`]); the outer
+//!    border of each component that can hold a marker (bounding box large enough for
+//!    `min_marker_perimeter_rate`, at least one hole: the white cells) is followed as Suzuki's
+//!    algorithm does ([`contours`] is the full tracer, kept for reference and benches);
 //! 3. Douglas–Peucker approximation and OpenCV's convex-quadrilateral rules ([`quad`]);
 //! 4. candidates sorted by size, largest first; one too close to an accepted marker is skipped
 //!    (OpenCV's near-duplicate rule, `min_marker_distance_rate`), one identical to a candidate
@@ -18,6 +21,13 @@
 //! allocates nothing.
 //!
 //! # Differences from OpenCV (on purpose)
+//! - One threshold window of 7 px by default instead of OpenCV's three (3, 13, 23). Measured on
+//!   bench/aruco (720 frames, markers 12–400 px, blur, noise, clutter), the single 7-px window
+//!   finds more markers than OpenCV's three windows in every size bucket (bench/RESULTS.md) at
+//!   a third of the cost; OpenCV's windows remain available through the parameters.
+//! - Only outer borders of components are candidates (OpenCV also follows hole borders, e.g.
+//!   the inside of a quiet zone; their quads fail the black-border check), and only of
+//!   components with a hole and a bounding box that can hold `min_marker_perimeter_rate`.
 //! - Corner refinement is on by default ([`CornerRefinement::Edges`]; OpenCV's default is none,
 //!   which leaves integer corners half a pixel inside the marker).
 //! - The threshold box is clipped at the image edges instead of replicating the border.
@@ -32,6 +42,7 @@ pub mod contours;
 pub mod homography;
 pub mod quad;
 pub mod refine;
+pub mod runs;
 pub mod sample;
 pub mod threshold;
 
@@ -57,11 +68,12 @@ pub enum CornerRefinement {
 /// the same; defaults are OpenCV's unless stated.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DetectorParams {
-    /// Smallest adaptive-threshold window (px, odd, ≥ 3). Default 3.
+    /// Smallest adaptive-threshold window (px, odd, ≥ 3). Default 7 (OpenCV: 3; see the module
+    /// docs for why one window).
     pub adaptive_thresh_win_size_min: usize,
-    /// Largest adaptive-threshold window (px, ≤ 255). Default 23.
+    /// Largest adaptive-threshold window (px, ≤ 255). Default 7 (OpenCV: 23).
     pub adaptive_thresh_win_size_max: usize,
-    /// Window size step (px, ≥ 1). Default 10 (windows 3, 13, 23).
+    /// Window size step (px, ≥ 1). Default 10 (OpenCV's; with min = max = 7 one window).
     pub adaptive_thresh_win_size_step: usize,
     /// Threshold constant C (grey levels): a pixel is dark when it is at least C below its
     /// window mean. Default 7.
@@ -108,8 +120,8 @@ pub struct DetectorParams {
 impl Default for DetectorParams {
     fn default() -> Self {
         Self {
-            adaptive_thresh_win_size_min: 3,
-            adaptive_thresh_win_size_max: 23,
+            adaptive_thresh_win_size_min: 7,
+            adaptive_thresh_win_size_max: 7,
             adaptive_thresh_win_size_step: 10,
             adaptive_thresh_constant: 7.0,
             min_marker_perimeter_rate: 0.03,
@@ -283,8 +295,9 @@ fn perimeter(c: &[[f64; 2]; 4]) -> f64 {
 pub struct ArucoDetector<'d> {
     dict: &'d Dictionary,
     params: DetectorParams,
-    integral: threshold::Integral,
+    row_sums: threshold::RowSums,
     labels: Vec<u8>,
+    components: runs::Components,
     points: Vec<[i32; 2]>,
     candidates: Vec<Candidate>,
     failed: Vec<[[f64; 2]; 4]>,
@@ -302,8 +315,9 @@ impl<'d> ArucoDetector<'d> {
         Ok(Self {
             dict,
             params,
-            integral: Default::default(),
+            row_sums: Default::default(),
             labels: Vec::new(),
+            components: Default::default(),
             points: Vec::new(),
             candidates: Vec::new(),
             failed: Vec::new(),
@@ -335,8 +349,9 @@ impl<'d> ArucoDetector<'d> {
     /// does not grow them).
     pub fn scratch_capacity_bytes(&self) -> usize {
         use std::mem::size_of;
-        self.integral.capacity_bytes()
+        self.row_sums.capacity_bytes()
             + self.labels.capacity()
+            + self.components.capacity_bytes()
             + self.points.capacity() * size_of::<[i32; 2]>()
             + self.candidates.capacity() * size_of::<Candidate>()
             + self.failed.capacity() * size_of::<[[f64; 2]; 4]>()
@@ -399,28 +414,33 @@ impl<'d> ArucoDetector<'d> {
             width: w,
             height: h,
         };
-        self.integral.compute(img);
         let c = p.adaptive_thresh_constant.round() as i32;
         let mut win = p.adaptive_thresh_win_size_min | 1;
         while win <= p.adaptive_thresh_win_size_max {
-            threshold::threshold_padded(img, &self.integral, win, c, &mut self.labels);
-            let candidates = &mut self.candidates;
-            contours::trace_borders(
-                &mut self.labels,
-                w + 2,
-                h + 2,
-                rules.max_points.saturating_add(1),
-                &mut self.points,
-                |pts, truncated| {
-                    if truncated || pts.len() < rules.min_points {
-                        return;
-                    }
-                    if let Ok(q) = quad::quad_from_border(pts, &rules) {
-                        let corners = q.map(|c| [c[0] as f64, c[1] as f64]);
-                        candidates.push(Candidate { corners, perimeter_px: perimeter(&corners) });
-                    }
-                },
-            );
+            threshold::threshold_streaming(img, win, c, &mut self.row_sums, &mut self.labels);
+            let pw = w + 2;
+            self.components.label(&self.labels, pw, h + 2);
+            for (start, st) in self.components.iter(pw) {
+                // the 8-connected outline of a convex shape in a bw × bh box has at most
+                // 2·(bw + bh) points: smaller components cannot give a candidate
+                let (bw, bh) = ((st.x_max - st.x_min) as usize, (st.y_max - st.y_min) as usize);
+                if 2 * (bw + bh) < rules.min_points {
+                    continue;
+                }
+                // a marker's dark border encloses its white cells: a component without holes
+                // is not one
+                if st.holes() == 0 {
+                    continue;
+                }
+                let truncated = runs::follow_outer(&self.labels, pw, start, rules.max_points, &mut self.points);
+                if truncated || self.points.len() < rules.min_points {
+                    continue;
+                }
+                if let Ok(q) = quad::quad_from_border(&self.points, &rules) {
+                    let corners = q.map(|c| [c[0] as f64, c[1] as f64]);
+                    self.candidates.push(Candidate { corners, perimeter_px: perimeter(&corners) });
+                }
+            }
             win += p.adaptive_thresh_win_size_step;
         }
         // largest first; ties broken by position so the order never depends on the sort

@@ -11,7 +11,8 @@ pub fn bilinear(img: &GrayImage, x: f64, y: f64) -> Option<f64> {
     if w == 0 || h == 0 || !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
         return None;
     }
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    // x, y ≥ 0 here, so truncation is floor (and avoids a libm call on baseline x86-64)
+    let (x0, y0) = (x as usize, y as usize);
     let (fx, fy) = (x - x0 as f64, y - y0 as f64);
     let x1 = (x0 + 1).min(w - 1);
     let y1 = (y0 + 1).min(h - 1);

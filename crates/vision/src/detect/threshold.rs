@@ -1,5 +1,6 @@
 //! Adaptive mean threshold (OpenCV `adaptiveThreshold(ADAPTIVE_THRESH_MEAN_C, THRESH_BINARY_INV)`)
-//! computed from one integral image shared by all window sizes.
+//! computed row by row from running column sums and a per-row prefix sum (the buffers stay in
+//! cache; a whole-image integral, the first version, cost as much again as the threshold).
 //!
 //! A pixel is foreground (dark, value 1) when `src ≤ round(mean) − C`, where `mean` is the mean
 //! of the `window × window` box around it. Near the image edges the box is clipped to the image
@@ -8,96 +9,83 @@
 
 use touchdown_core::image::GrayImage;
 
-/// Integral image of a grey image: `sum[(y) * (w + 1) + x]` is the sum of the pixels above
-/// and to the left of (x, y), exclusive. Stored as wrapping `u32`: box sums are exact modulo
-/// 2³² and every box we use holds at most 23² · 255 < 2³², so they are exact even when the
-/// whole-image sum overflows (images above ≈ 16.8 Mpx).
+/// Row buffers of [`threshold_streaming`].
 #[derive(Default, Debug, Clone)]
-pub struct Integral {
-    width: usize,
-    height: usize,
-    sum: Vec<u32>,
+pub struct RowSums {
+    /// Vertical sums of the rows in the current window, per column.
+    col: Vec<u32>,
+    /// Prefix sums of `col` along the row: `prefix[x]` is the sum of `col[..x]`.
+    prefix: Vec<u32>,
 }
 
-impl Integral {
-    /// Recomputes the integral of `img`, reusing the buffer.
-    pub fn compute(&mut self, img: &GrayImage) {
-        let (w, h) = (img.width(), img.height());
-        self.width = w;
-        self.height = h;
-        let stride = w + 1;
-        self.sum.clear();
-        self.sum.resize(stride * (h + 1), 0);
-        let data = img.data();
-        for y in 0..h {
-            let src = &data[y * w..(y + 1) * w];
-            let (prev, cur) = self.sum.split_at_mut((y + 1) * stride);
-            let prev = &prev[y * stride..];
-            let cur = &mut cur[..stride];
-            let mut row_sum = 0u32;
-            cur[0] = 0;
-            for ((c, &p), &v) in cur[1..].iter_mut().zip(&prev[1..]).zip(src) {
-                row_sum = row_sum.wrapping_add(v as u32);
-                *c = p.wrapping_add(row_sum);
-            }
-        }
-    }
-
-    /// Capacity of the buffer in bytes.
+impl RowSums {
+    /// Capacity of the buffers in bytes.
     pub fn capacity_bytes(&self) -> usize {
-        self.sum.capacity() * std::mem::size_of::<u32>()
-    }
-
-    /// Width of the image the integral was computed from.
-    pub fn width(&self) -> usize {
-        self.width
-    }
-
-    /// Height of the image the integral was computed from.
-    pub fn height(&self) -> usize {
-        self.height
-    }
-
-    /// Sum of the pixels in the half-open box [x0, x1) × [y0, y1) (clipped by the caller).
-    #[inline]
-    pub fn box_sum(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> u32 {
-        let s = self.width + 1;
-        self.sum[y1 * s + x1]
-            .wrapping_sub(self.sum[y0 * s + x1])
-            .wrapping_sub(self.sum[y1 * s + x0])
-            .wrapping_add(self.sum[y0 * s + x0])
+        (self.col.capacity() + self.prefix.capacity()) * std::mem::size_of::<u32>()
     }
 }
 
 /// Writes the binary image of `img` thresholded with a `window`-pixel mean window and constant
 /// `c` into `out`, a buffer of `(w + 2) × (h + 2)` bytes with a zero frame one pixel wide
-/// (the layout the contour tracer wants): 1 = foreground (dark), 0 = background.
-///
-/// `window` must be odd and ≥ 3; `integral` must have been computed from `img`.
-pub fn threshold_padded(img: &GrayImage, integral: &Integral, window: usize, c: i32, out: &mut Vec<u8>) {
+/// (the layout the contour tracers want): 1 = foreground (dark), 0 = background. Every byte of
+/// `out` is written (no clearing pass), so a reused buffer needs no reset. `window` must be odd
+/// and ≥ 3.
+pub fn threshold_streaming(img: &GrayImage, window: usize, c: i32, sums: &mut RowSums, out: &mut Vec<u8>) {
     let (w, h) = (img.width(), img.height());
     let pw = w + 2;
-    out.clear();
-    out.resize(pw * (h + 2), 0);
+    let len = pw * (h + 2);
+    if out.len() != len {
+        out.clear();
+        out.resize(len, 0);
+    }
+    // the zero frame: first and last rows, first and last column
+    out[..pw].fill(0);
+    out[(h + 1) * pw..].fill(0);
     if w == 0 || h == 0 {
         return;
     }
     let r = window / 2;
     let data = img.data();
-    let stride = w + 1;
+    sums.col.clear();
+    sums.col.resize(w, 0);
+    sums.prefix.clear();
+    sums.prefix.resize(w + 1, 0);
+    // column sums over rows [0, min(r, h)) before the first row's update adds row r
+    for y in 0..r.min(h) {
+        for (c, &v) in sums.col.iter_mut().zip(&data[y * w..(y + 1) * w]) {
+            *c += v as u32;
+        }
+    }
     for y in 0..h {
-        let y0 = y.saturating_sub(r);
-        let y1 = (y + r + 1).min(h);
-        let rows = (y1 - y0) as u32;
+        // window rows [y − r, y + r] ∩ [0, h): add row y + r, drop row y − r − 1
+        if y + r < h {
+            for (c, &v) in sums.col.iter_mut().zip(&data[(y + r) * w..(y + r + 1) * w]) {
+                *c += v as u32;
+            }
+        }
+        if y > r {
+            let old = y - r - 1;
+            for (c, &v) in sums.col.iter_mut().zip(&data[old * w..(old + 1) * w]) {
+                *c -= v as u32;
+            }
+        }
+        let rows = ((y + r + 1).min(h) - y.saturating_sub(r)) as u32;
+        let mut acc = 0u32;
+        // wrapping: a difference of two prefixes is a box sum ≤ 255² · 255 < 2³², exact mod 2³²
+        // even when a very wide row's total overflows
+        for (p, &c) in sums.prefix[1..].iter_mut().zip(&sums.col) {
+            acc = acc.wrapping_add(c);
+            *p = acc;
+        }
+        let prefix = &sums.prefix;
         let src = &data[y * w..(y + 1) * w];
-        let dst = &mut out[(y + 1) * pw + 1..(y + 1) * pw + 1 + w];
-        let top = &integral.sum[y0 * stride..(y0 + 1) * stride];
-        let bot = &integral.sum[y1 * stride..(y1 + 1) * stride];
+        let row = &mut out[(y + 1) * pw..(y + 2) * pw];
+        row[0] = 0;
+        row[pw - 1] = 0;
+        let dst = &mut row[1..=w];
         // foreground iff round(sum / area) >= src + c, i.e. 2·sum + area >= 2·(src + c)·area
-        // (round half up, as OpenCV's saturate_cast for positive means).
-        // a pixel whose box is clipped by the image edge
         let px = |dst: &mut [u8], x: usize, x0: usize, x1: usize| {
-            let s = bot[x1].wrapping_sub(top[x1]).wrapping_sub(bot[x0]).wrapping_add(top[x0]);
+            let s = prefix[x1].wrapping_sub(prefix[x0]);
             let area = rows * (x1 - x0) as u32;
             let lhs = 2 * s as i64 + area as i64;
             let rhs = 2 * (src[x] as i64 + c as i64) * area as i64;
@@ -108,21 +96,18 @@ pub fn threshold_padded(img: &GrayImage, integral: &Integral, window: usize, c: 
         for x in 0..left_end {
             px(dst, x, 0, (x + r + 1).min(w));
         }
-        // interior: full-width box, constant area; integer arithmetic in i32 is exact here
-        // (2·23²·255 + 23² < 2³¹).
         if right_start > left_end {
+            // interior: full-width box, constant area ≤ 255² (the validated window limit) and
+            // |c| ≤ 255, so |2·s + area − 2·c·area| and 2·area·v stay below 2·255·255²·2 + 255²
+            // < 2³¹: exact in i32
             let area = (rows as usize * window) as i32;
-            let (bot_lo, bot_hi) = (&bot[left_end - r..right_start - r], &bot[left_end + r + 1..right_start + r + 1]);
-            let (top_lo, top_hi) = (&top[left_end - r..right_start - r], &top[left_end + r + 1..right_start + r + 1]);
-            let src_i = &src[left_end..right_start];
-            let dst_i = &mut dst[left_end..right_start];
             let lhs_off = area - 2 * c * area;
             let area2 = 2 * area;
-            for (((((d, &v), &bh), &th), &bl), &tl) in
-                dst_i.iter_mut().zip(src_i).zip(bot_hi).zip(top_hi).zip(bot_lo).zip(top_lo)
-            {
-                let s = bh.wrapping_sub(th).wrapping_sub(bl).wrapping_add(tl) as i32;
-                // 2·s + area >= 2·(v + c)·area  ⇔  2·s + area − 2·c·area >= 2·area·v
+            let hi = &prefix[left_end + r + 1..right_start + r + 1];
+            let lo = &prefix[left_end - r..right_start - r];
+            let src_i = &src[left_end..right_start];
+            for (((d, &v), &ph), &pl) in dst[left_end..right_start].iter_mut().zip(src_i).zip(hi).zip(lo) {
+                let s = ph.wrapping_sub(pl) as i32;
                 *d = (2 * s + lhs_off >= area2 * v as i32) as u8;
             }
         }
@@ -160,14 +145,14 @@ mod tests {
     #[test]
     fn matches_naive_box_mean_on_random_images() {
         let mut rng = touchdown_core::rng::Rng::new(3);
-        for &(w, h) in &[(1usize, 1usize), (2, 7), (13, 5), (40, 31), (64, 64)] {
+        let mut sums = RowSums::default();
+        for &(w, h) in &[(1usize, 1usize), (2, 7), (13, 5), (40, 31), (64, 64), (300, 20)] {
             let data: Vec<u8> = (0..w * h).map(|_| rng.below(256) as u8).collect();
             let img = GrayImage::from_vec(w, h, data).unwrap();
-            let mut integral = Integral::default();
-            integral.compute(&img);
-            for window in [3usize, 13, 23] {
-                let mut out = Vec::new();
-                threshold_padded(&img, &integral, window, 7, &mut out);
+            for window in [3usize, 7, 13, 23, 255] {
+                // a reused, dirty output buffer: every byte is rewritten
+                let mut out = vec![9u8; (w + 2) * (h + 2)];
+                threshold_streaming(&img, window, 7, &mut sums, &mut out);
                 assert_eq!(out, naive(&img, window, 7), "{w}×{h} window {window}");
             }
         }
