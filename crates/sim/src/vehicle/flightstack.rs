@@ -3,8 +3,10 @@
 //!
 //! Behaviour follows PX4 multicopter auto mode (navigator `Loiter::reposition`,
 //! `FlightTaskAuto`, `PositionSmoothing`, `MulticopterLandDetector`, commander auto-disarm):
-//! - a reposition (goto) becomes the LOITER target; the trajectory flies a straight line to it and
-//!   stops there; the trajectory state is never reset by a new target;
+//! - a reposition (goto) becomes the LOITER target; the trajectory flies a horizontally straight
+//!   line to it (horizontal and vertical speeds limited independently, as in PX4) and stops there,
+//!   creeping onto it at the end with PX4's speed limit; the trajectory state is never reset by a
+//!   new target;
 //! - a given heading is approached at most at `MPC_YAWRAUTO_MAX`;
 //! - takeoff climbs at `MPC_TKO_SPEED` above the current position and then loiters;
 //! - hold loiters at the trajectory's stopping point;
@@ -21,7 +23,7 @@ use touchdown_core::messages::{FlightMode, LandedState};
 use super::control::{AttitudeController, AttitudeSetpoint, PositionController, PositionSetpoint, RateController};
 use super::dynamics::{Mixer, WrenchCommand, yaw_of};
 use super::params::{Airframe, Px4Params};
-use super::smoothing::{PositionSmoothing, SmoothingLimits, max_speed_to_stop_mps};
+use super::smoothing::{PositionSmoothing, SmoothingLimits, px4_max_speed_from_distance_mps};
 
 /// The estimated state the flight stack controls on.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -483,8 +485,11 @@ impl FlightStack {
         out
     }
 
-    /// The highest speed the trajectory may have `distance_m` before the target (m/s).
+    /// The highest horizontal speed the trajectory may have `distance_m` before the target (m/s):
+    /// `MPC_XY_CRUISE`, limited by PX4's delayed-brake formula ([`px4_max_speed_from_distance_mps`]),
+    /// as the planner uses it.
     pub fn approach_speed_limit_mps(&self, distance_m: f64) -> f64 {
-        self.prm.mpc_xy_cruise.min(max_speed_to_stop_mps(distance_m, self.prm.mpc_acc_hor, self.prm.mpc_jerk_auto, 0.0))
+        let (a, j) = (self.prm.mpc_acc_hor, self.prm.mpc_jerk_auto);
+        self.prm.mpc_xy_cruise.min(px4_max_speed_from_distance_mps(distance_m, a, j, 0.0))
     }
 }

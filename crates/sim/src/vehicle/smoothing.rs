@@ -8,11 +8,12 @@
 //! call, so a changing setpoint is followed smoothly and nothing is ever reset; within one call
 //! the jerk is piecewise constant and integrated exactly.
 //!
-//! [`PositionSmoothing`] flies a straight line to a target and stops there: the velocity setpoint
-//! points from the trajectory's position to the target, its horizontal magnitude is the smallest of
-//! the cruise speed and the highest speed from which the trajectory can still stop within the
-//! remaining distance ([`max_speed_to_stop_mps`]), the vertical likewise with the vertical limits.
-//! Horizontal smoothing is done in the frame of the line (along / across), so a straight goto in
+//! [`PositionSmoothing`] flies a (horizontally) straight line to a target and stops there: the
+//! velocity setpoint points from the trajectory's position to the target, its horizontal magnitude
+//! is the smaller of the cruise speed and PX4's speed limit for the remaining distance
+//! ([`px4_max_speed_from_distance_mps`]); the vertical speed is set independently from the
+//! vertical distance (time-optimal stop, [`approach_velocity_mps`], with the vertical limits), as
+//! PX4 computes the two independently. Horizontal smoothing is done in the frame of the line (along / across), so a straight goto in
 //! any direction respects `MPC_ACC_HOR` and `MPC_JERK_AUTO` as a vector; when a new target arrives
 //! the state (which is a vector) is simply re-expressed in the new line's frame — the trajectory is
 //! not reset between gotos, exactly the property behind the paper's inter-waypoint spin effect.
@@ -319,14 +320,10 @@ impl PositionSmoothing {
                 (approach_velocity_mps(dz, self.z.v, self.z.a, acc, lim.jerk_mps3, speed), acc)
             }
         };
-        // a straight 3D line: scale both so that the slower axis sets the pace
-        let (v_along, vz_sp) = if vz_override_mps.is_none() && v_xy > 1e-6 && vz_sp * dz > 1e-12 {
-            let t_xy = dist_xy / v_xy;
-            let t_z = dz.abs() / vz_sp.abs();
-            if t_xy < t_z { (v_xy * t_xy / t_z, vz_sp) } else { (v_xy, vz_sp * t_z / t_xy) }
-        } else {
-            (v_xy, vz_sp)
-        };
+        // horizontal and vertical speeds independently, each from its own distance, as PX4 does
+        // (PositionSmoothing::_generateVelocitySetpoint: "to avoid Z clamping from reducing XY speed
+        // (and vice versa)"); a 3D goto is therefore straight in the horizontal only
+        let v_along = v_xy;
         let v_h = sp.v_ned_mps.xy().norm();
         if dist_xy < SETTLE_RADIUS_M
             && v_h <= 2.0 * lim.traj_p * SETTLE_RADIUS_M
