@@ -271,6 +271,12 @@ struct Candidate {
     perimeter_px: f64,
 }
 
+/// Largest cell (px) for which an unknown code is decoded again on refined corners: integer
+/// contour corners are off by up to a pixel, which only misplaces the bit samples of small
+/// cells. Measured on bench/aruco: the same recall as retrying every size (cells up to 6 px,
+/// sides up to ≈ 40 px, are where the retry finds markers), and clutter is not refined in vain.
+const RETRY_MAX_CELL_PX: f64 = 6.0;
+
 /// Mean squared distance between the corners of two quads over the 4 cyclic pairings.
 fn mean_corner_dist_sq(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
     (0..4)
@@ -481,8 +487,8 @@ impl<'d> ArucoDetector<'d> {
             let mut reason = self.decode(img, &cand.corners, &bp, grid, max_border_errors, max_hamming);
             // a quad whose border is right but whose code is unknown: the integer contour corners
             // may be too far off for the bits of a small or skewed marker; retry on refined corners
-            if reason == Some(Rejection::UnknownCode) && refine_on {
-                let cell_px = cand.perimeter_px / 4.0 / grid as f64;
+            let cell_px = cand.perimeter_px / 4.0 / grid as f64;
+            if reason == Some(Rejection::UnknownCode) && refine_on && cell_px < RETRY_MAX_CELL_PX {
                 if let Some(c) = refine::refine_corners(img, &cand.corners, cell_px, &refine_params, &mut self.edge_pts)
                 {
                     reason = self.decode(img, &c, &bp, grid, max_border_errors, max_hamming);
