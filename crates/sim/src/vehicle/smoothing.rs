@@ -13,10 +13,11 @@
 //! is the smaller of the cruise speed and PX4's speed limit for the remaining distance
 //! ([`px4_max_speed_from_distance_mps`]); the vertical speed is set independently from the
 //! vertical distance (time-optimal stop, [`approach_velocity_mps`], with the vertical limits), as
-//! PX4 computes the two independently. Horizontal smoothing is done in the frame of the line (along / across), so a straight goto in
-//! any direction respects `MPC_ACC_HOR` and `MPC_JERK_AUTO` as a vector; when a new target arrives
-//! the state (which is a vector) is simply re-expressed in the new line's frame — the trajectory is
-//! not reset between gotos, exactly the property behind the paper's inter-waypoint spin effect.
+//! PX4 computes the two independently. Horizontal smoothing is done in the frame of the line
+//! (along / across), so a straight goto in any direction respects `MPC_ACC_HOR` and
+//! `MPC_JERK_AUTO` as a vector; when a new target arrives the state (which is a vector) is simply
+//! re-expressed in the new line's frame — the trajectory is not reset between gotos, exactly the
+//! property behind the paper's inter-waypoint spin effect.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -323,7 +324,6 @@ impl PositionSmoothing {
         // horizontal and vertical speeds independently, each from its own distance, as PX4 does
         // (PositionSmoothing::_generateVelocitySetpoint: "to avoid Z clamping from reducing XY speed
         // (and vice versa)"); a 3D goto is therefore straight in the horizontal only
-        let v_along = v_xy;
         let v_h = sp.v_ned_mps.xy().norm();
         if dist_xy < SETTLE_RADIUS_M
             && v_h <= 2.0 * lim.traj_p * SETTLE_RADIUS_M
@@ -345,7 +345,7 @@ impl PositionSmoothing {
         } else {
             // the line frame is re-anchored at the trajectory's position on every update, so the
             // cross-line velocity (left over from a previous line) is simply braked to zero
-            self.along.update(v_along, lim.xy_accel_mps2, lim.jerk_mps3, dt_s);
+            self.along.update(v_xy, lim.xy_accel_mps2, lim.jerk_mps3, dt_s);
             self.cross.update(0.0, lim.xy_accel_mps2, lim.jerk_mps3, dt_s);
         }
         self.z.update(vz_sp, az_max, lim.jerk_mps3, dt_s);
