@@ -804,9 +804,72 @@ impl Scene {
         self.texture.albedo(n, e, footprint_m)
     }
 
+    /// The smooth part of the texture (material blend and octaves) at a point for a footprint
+    /// (m): [`Scene::texture_albedo`] is [`Scene::texture_finish`] of it.
+    #[cfg(test)]
+    pub(crate) fn texture_base(&self, n: f64, e: f64, footprint_m: f64) -> f64 {
+        self.texture.base(n, e, footprint_m.max(1e-4))
+    }
+
+    /// The smooth part split by octave (see `Texture::base_parts`): `(α, g)` with
+    /// `texture_base(p, fp) = α + Σ_k octave_weight(k, fp)·g_k` for the octaves `need`ed.
+    pub(crate) fn texture_base_parts(&self, n: f64, e: f64, need: [bool; OCTAVES]) -> (f64, [f64; OCTAVES]) {
+        self.texture.base_parts(n, e, need)
+    }
+
+    /// The texture's crack noise at a point (fp-independent; cracks where it is near 0).
+    pub(crate) fn texture_crack_noise(&self, n: f64, e: f64) -> f64 {
+        self.texture.crack_noise(n, e)
+    }
+
+    /// `|crack noise|` from which on a footprint of `footprint_m` shows no crack; `None` when
+    /// the texture has no cracks.
+    pub(crate) fn texture_crack_reach(&self, footprint_m: f64) -> Option<f64> {
+        self.texture.crack_reach(footprint_m.max(1e-4))
+    }
+
+    /// The texture's sharp terms (blobs, cracks, clutter) over a smooth albedo `base`, with the
+    /// crack noise `crack_noise` when given (else evaluated): exactly [`Scene::texture_albedo`]
+    /// when `base` and the noise are exact.
+    pub(crate) fn texture_finish(&self, base: f64, n: f64, e: f64, footprint_m: f64, crack_noise: Option<f64>) -> f32 {
+        if !self.texture.textured {
+            return self.texture.mean as f32;
+        }
+        self.texture.finish(base, n, e, footprint_m.max(1e-4), crack_noise)
+    }
+
+    /// Calls `f(n0, n1, e0, e1)` with a box around each blob and piece of clutter that can
+    /// change the texture inside the ground box `b` for footprints up to `fp_max_m`.
+    pub(crate) fn texture_sparse_features(&self, b: &GroundBox, fp_max_m: f64, f: impl FnMut(f64, f64, f64, f64)) {
+        if self.texture.textured {
+            self.texture.sparse_features(b, fp_max_m, f);
+        }
+    }
+
     /// True when the ground has a procedural texture (false: uniform albedo).
     pub fn is_textured(&self) -> bool {
         self.texture.textured
+    }
+
+    /// Axis-aligned boxes `[n0, n1, e0, e1]` (m) outside which no decal reaches: the bounding
+    /// square of every decal, without the boxes that lie inside another one. A ground box that
+    /// meets none of them has [`Coverage::Outside`] for [`Scene::ground_coverage`].
+    pub fn decal_boxes(&self) -> Vec<[f64; 4]> {
+        let boxes: Vec<[f64; 4]> = self
+            .decals
+            .iter()
+            .map(|d| [d.center_n - d.bound_m, d.center_n + d.bound_m, d.center_e - d.bound_m, d.center_e + d.bound_m])
+            .collect();
+        let inside = |a: &[f64; 4], b: &[f64; 4]| a[0] >= b[0] && a[1] <= b[1] && a[2] >= b[2] && a[3] <= b[3];
+        let mut out: Vec<[f64; 4]> = Vec::new();
+        for (k, b) in boxes.iter().enumerate() {
+            // drop a box inside another (the first of two equal boxes is kept)
+            let covered = boxes.iter().enumerate().any(|(m, o)| m != k && inside(b, o) && (!inside(o, b) || m < k));
+            if !covered {
+                out.push(*b);
+            }
+        }
+        out
     }
 
     /// Coverage of a ground box by the sharp patterns (decals): `Uniform` if one decal covers it
@@ -968,6 +1031,12 @@ impl Texture {
             return self.mean as f32;
         }
         let fp = footprint_m.max(1e-4);
+        self.finish(self.base(n, e, fp), n, e, fp, None)
+    }
+
+    /// The smooth part: the material blend and the noise octaves (before blobs, cracks and
+    /// clutter), for a footprint `fp ≥ 1e-4` m.
+    fn base(&self, n: f64, e: f64, fp: f64) -> f64 {
         let s = self.seed;
         // material blend: 0 = grass-like, 1 = asphalt/dirt-like
         let m = value_noise(n * (1.0 / 25.0) + 0.37, e * (1.0 / 25.0) + 0.71, s ^ 1);
@@ -996,33 +1065,84 @@ impl Texture {
         }
         let grass = self.mean * 0.85 * (1.0 + 1.2 * self.contrast * octs);
         let asphalt = self.mean * 1.3 * (1.0 + 0.7 * self.contrast * octs);
-        let mut a = grass + (asphalt - grass) * w_asphalt;
+        grass + (asphalt - grass) * w_asphalt
+    }
 
+    /// The smooth part split by octave: `(α, g)` such that
+    /// `base(p, fp) = α + Σ_k w_k(fp)·g_k` with `w_k` = [`Texture::octave_weights`]; octaves
+    /// with `need[k] == false` are left at `g_k = 0` (not evaluated).
+    fn base_parts(&self, n: f64, e: f64, need: [bool; OCTAVES]) -> (f64, [f64; OCTAVES]) {
+        let s = self.seed;
+        let m = value_noise(n * (1.0 / 25.0) + 0.37, e * (1.0 / 25.0) + 0.71, s ^ 1);
+        let w_asphalt = 1.0 - fade_out(m, 0.4, 0.6);
+        // `base` is affine in the octave sum: a(octs) = α + γ·octs
+        let a_of = |octs: f64| {
+            let grass = self.mean * 0.85 * (1.0 + 1.2 * self.contrast * octs);
+            let asphalt = self.mean * 1.3 * (1.0 + 0.7 * self.contrast * octs);
+            grass + (asphalt - grass) * w_asphalt
+        };
+        let alpha = a_of(0.0);
+        let gamma = a_of(1.0) - alpha;
+        let mut g = [0.0; OCTAVES];
+        let mut inv_lambda = 1.0 / 6.0;
+        let mut amp = 0.5;
+        let (mut x, mut y) = (n, e);
+        for (k, gk) in g.iter_mut().enumerate() {
+            if need[k] {
+                let v = value_noise(x * inv_lambda, y * inv_lambda, s.wrapping_add(k as u64 * 0x1000_0001));
+                *gk = gamma * amp * (v - 0.5);
+            }
+            let (xr, yr) = (0.8 * x - 0.6 * y, 0.6 * x + 0.8 * y);
+            x = xr + 13.7;
+            y = yr - 7.3;
+            inv_lambda *= 2.7;
+            amp *= 0.62;
+        }
+        (alpha, g)
+    }
+
+    /// The crack noise (centred on 0): cracks lie where it is near 0.
+    fn crack_noise(&self, n: f64, e: f64) -> f64 {
+        let lam = CRACK_WAVELENGTH_M;
+        value_noise(n / lam + 5.1, e / lam - 3.3, self.seed ^ 3) - 0.5
+    }
+
+    /// `|crack noise|` at and beyond which a sample of footprint `fp ≥ 1e-4` m shows no crack
+    /// (the crack term is exactly 0 there); `None` without cracks.
+    fn crack_reach(&self, fp: f64) -> Option<f64> {
+        if self.crack_w > 0.0 {
+            let w = self.crack_w;
+            let fp_n = fp * 1.5 / CRACK_WAVELENGTH_M;
+            Some(w + fp_n.max(w * 0.5))
+        } else {
+            None
+        }
+    }
+
+    /// The sharp, sparse parts over the smooth albedo `a` (blobs, cracks, clutter), clamped:
+    /// `albedo = finish(base(p, fp), p, fp, None)`. `crack_noise` replaces the crack noise at the
+    /// point when given.
+    fn finish(&self, mut a: f64, n: f64, e: f64, fp: f64, crack_noise: Option<f64>) -> f32 {
+        let s = self.seed;
         // blobs, one chance per 3 m cell, entirely inside their cell
-        let cell = 3.0;
-        let (icn, ice) = (floor_i64(n * (1.0 / 3.0)), floor_i64(e * (1.0 / 3.0)));
-        let (cn, ce) = (icn as f64, ice as f64);
-        let h = hash2(icn, ice, s ^ 2);
-        if unit(h) < self.blob_p {
-            let h2 = mix64(h);
-            let r = 0.2 + 0.7 * unit(h2);
-            let pn = cn * cell + r + (cell - 2.0 * r) * unit(mix64(h2 ^ 1));
-            let pe = ce * cell + r + (cell - 2.0 * r) * unit(mix64(h2 ^ 2));
-            let d2 = (n - pn) * (n - pn) + (e - pe) * (e - pe);
+        if let Some(b) = self.blob_of_cell(floor_i64(n * (1.0 / 3.0)), floor_i64(e * (1.0 / 3.0))) {
+            let d2 = (n - b.pn) * (n - b.pn) + (e - b.pe) * (e - b.pe);
             let edge = fp.max(0.03);
-            let r_out = r + edge / 2.0;
+            let r_out = b.r + edge / 2.0;
             // beyond the blob's soft edge `inside` is exactly 0: skip the square root
             if d2 < r_out * r_out {
-                let inside = fade_out(d2.sqrt(), r - edge / 2.0, r_out);
-                let target = if unit(mix64(h2 ^ 3)) < 0.5 { 0.05 } else { 0.5 };
-                a += (target - a) * inside * 0.8;
+                let inside = fade_out(d2.sqrt(), b.r - edge / 2.0, r_out);
+                a += (b.target - a) * inside * 0.8;
             }
         }
 
         // cracks along a level set of a 4 m noise
         if self.crack_w > 0.0 {
-            let lam = 4.0;
-            let c = value_noise(n / lam + 5.1, e / lam - 3.3, s ^ 3) - 0.5;
+            let lam = CRACK_WAVELENGTH_M;
+            let c = match crack_noise {
+                Some(c) => c,
+                None => self.crack_noise(n, e),
+            };
             // noise slope ≈ 1.5 per wavelength: footprint in noise units
             let fp_n = fp * 1.5 / lam;
             let w = self.crack_w;
@@ -1056,6 +1176,98 @@ impl Texture {
         }
         a.clamp(0.0, 1.0) as f32
     }
+
+    /// The blob of 3 m cell `(icn, ice)`, if the cell has one.
+    fn blob_of_cell(&self, icn: i64, ice: i64) -> Option<Blob> {
+        let cell = 3.0;
+        let (cn, ce) = (icn as f64, ice as f64);
+        let h = hash2(icn, ice, self.seed ^ 2);
+        if unit(h) >= self.blob_p {
+            return None;
+        }
+        let h2 = mix64(h);
+        let r = 0.2 + 0.7 * unit(h2);
+        let pn = cn * cell + r + (cell - 2.0 * r) * unit(mix64(h2 ^ 1));
+        let pe = ce * cell + r + (cell - 2.0 * r) * unit(mix64(h2 ^ 2));
+        let target = if unit(mix64(h2 ^ 3)) < 0.5 { 0.05 } else { 0.5 };
+        Some(Blob { pn, pe, r, target })
+    }
+
+    /// Calls `f(n0, n1, e0, e1)` with a box around every blob and piece of clutter that can
+    /// change the albedo of a point of the ground box `b` for footprints up to `fp_max` m (the
+    /// term is exactly 0 outside these boxes).
+    fn sparse_features(&self, b: &GroundBox, fp_max: f64, mut f: impl FnMut(f64, f64, f64, f64)) {
+        let fp = fp_max.max(1e-4);
+        // blobs: the soft disc of radius r + edge/2, within the blob's own cell
+        if self.blob_p > 0.0 {
+            let edge = fp.max(0.03);
+            // cells as `finish` assigns them (floor is monotonic, so these are all the cells of
+            // the box's points); the clip to the cell is widened by 1 nm for the rounding of n/3
+            let third = 1.0 / 3.0;
+            for icn in floor_i64(b.n0 * third)..=floor_i64(b.n1 * third) {
+                for ice in floor_i64(b.e0 * third)..=floor_i64(b.e1 * third) {
+                    if let Some(bl) = self.blob_of_cell(icn, ice) {
+                        let r = bl.r + edge / 2.0;
+                        let (c0, c1) = (icn as f64 * 3.0 - 1e-9, ice as f64 * 3.0 - 1e-9);
+                        let (c0e, c1e) = (c0 + 3.0 + 2e-9, c1 + 3.0 + 2e-9);
+                        f((bl.pn - r).max(c0), (bl.pn + r).min(c0e), (bl.pe - r).max(c1), (bl.pe + r).min(c1e));
+                    }
+                }
+            }
+        }
+        // clutter: the disc of radius √(u_out² + v_out²) about the cell centre, within the cell
+        if self.clutter_p > 0.0 {
+            let edge = fp.max(0.01);
+            for ikn in floor_i64(b.n0)..=floor_i64(b.n1) {
+                for ike in floor_i64(b.e0)..=floor_i64(b.e1) {
+                    let h = hash2(ikn, ike, self.seed ^ 4);
+                    if unit(h) < self.clutter_p {
+                        let h2 = mix64(h);
+                        let len = 0.1 + 0.3 * unit(h2);
+                        let wid = 0.02 + 0.08 * unit(mix64(h2 ^ 1));
+                        let r = (len / 2.0 + edge / 2.0).hypot(wid / 2.0 + edge / 2.0);
+                        let (kn, ke) = (ikn as f64, ike as f64);
+                        f(
+                            (kn + 0.5 - r).max(kn),
+                            (kn + 0.5 + r).min(kn + 1.0),
+                            (ke + 0.5 - r).max(ke),
+                            (ke + 0.5 + r).min(ke + 1.0),
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Wavelength of the crack noise (m).
+const CRACK_WAVELENGTH_M: f64 = 4.0;
+
+/// Number of noise octaves of the texture.
+pub(crate) const OCTAVES: usize = 5;
+
+/// Wavelength (m) of octave `k` (6 m, ÷2.7 per octave, as the loop of `Texture::base` steps it).
+pub(crate) fn octave_wavelength_m(k: usize) -> f64 {
+    let mut lambda = 6.0;
+    for _ in 0..k {
+        lambda /= 2.7;
+    }
+    lambda
+}
+
+/// Weight of octave `k` for a footprint (m), as `Texture::base` applies it.
+#[cfg(test)]
+pub(crate) fn octave_weight(k: usize, footprint_m: f64) -> f64 {
+    detail_weight(octave_wavelength_m(k), 0.5 / footprint_m.max(1e-4))
+}
+
+/// A blob of the texture: centre, radius (m) and target albedo.
+#[derive(Copy, Clone, Debug)]
+struct Blob {
+    pn: f64,
+    pe: f64,
+    r: f64,
+    target: f64,
 }
 
 #[cfg(test)]

@@ -312,3 +312,67 @@ fn configs_round_trip_through_toml() {
     assert!(matches!(partial.distractors[0], DistractorConfig::Square { albedo, .. } if albedo == 0.03));
     assert!(toml::from_str::<SimCameraConfig>("hfov = 90.0\n").is_err(), "unknown field");
 }
+
+/// The grid-based motion bound bounds the true image motion of scene points everywhere in the
+/// image, not only at its grid nodes: thousands of random pixels, for exposures of flight-like
+/// pose changes (translation, tilt, yaw), over the ground and over the prism's top, with the
+/// default and the distorted Table 2 camera. (How much tighter than the analytic bound it is
+/// gets printed.)
+#[test]
+fn motion_bound_bounds_the_motion_between_grid_nodes() {
+    let with_prism = SceneConfig {
+        calibration_target: Some(PrismConfig { center_ne_m: [0.5, 1.0], ..Default::default() }),
+        ..Default::default()
+    };
+    let mut rng = Rng::new(77);
+    let mut worst_ratio = 0.0f64;
+    let mut tightness = 0.0f64;
+    let mut cases = 0;
+    for (scene_cfg, top_m) in [(SceneConfig::default(), 0.0), (with_prism, 1.8)] {
+        let scene = Scene::new(&scene_cfg, 1).unwrap();
+        for cam_cfg in [SimCameraConfig::default(), SimCameraConfig::paper_table2()] {
+            let cam = SimCamera::new(&cam_cfg.without_noise()).unwrap();
+            let r = Renderer::new(&scene, &cam).unwrap();
+            for _ in 0..12 {
+                let height = top_m + rng.uniform_range(0.5, 20.0);
+                let p0 = vehicle(
+                    rng.uniform_range(-3.0, 3.0),
+                    rng.uniform_range(-3.0, 3.0),
+                    -height,
+                    rng.uniform_range(-20.0, 20.0),
+                    rng.uniform_range(-20.0, 20.0),
+                    rng.uniform_range(0.0, 360.0),
+                );
+                // a 5 ms exposure at up to 6 m/s and 60 °/s about any axis
+                let dp = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.015;
+                let dq =
+                    EulerZyx::from_degrees(rng.normal() * 0.15, rng.normal() * 0.15, rng.normal() * 0.15).rotation();
+                let p1: Pose<Ned, Body> = Pose::from_parts(dq * p0.rotation(), p0.translation() + dp);
+                let (c0, c1) = (ned_from_camera(&cam, &p0), ned_from_camera(&cam, &p1));
+                let bound = r.image_motion_bound_px(&c0, &c1);
+                tightness += bound / r.image_motion_bound_analytic_px(&c0, &c1);
+                cases += 1;
+                for _ in 0..3000 {
+                    let (u, v) = (rng.uniform_range(-0.5, 639.5), rng.uniform_range(-0.5, 479.5));
+                    let (x, y) = cam.undistort_px(u, v).unwrap();
+                    let d = c0.iso.rotation * Vector3::new(x, y, 1.0);
+                    let o = c0.iso.translation.vector;
+                    for plane in [0.0, -top_m] {
+                        if d.z <= 0.0 {
+                            continue;
+                        }
+                        let p = o + d * ((plane - o.z) / d.z);
+                        let [pu, pv] = r.project_ned(&c1, &[p.x, p.y, p.z]).unwrap();
+                        let moved = (pu - u).hypot(pv - v);
+                        worst_ratio = worst_ratio.max(moved / bound);
+                        assert!(moved <= bound, "pixel ({u:.1}, {v:.1}) moved {moved:.4} px > bound {bound:.4} px");
+                    }
+                }
+            }
+        }
+    }
+    eprintln!(
+        "largest true motion / bound {worst_ratio:.3}; bound / analytic bound {:.3} on average",
+        tightness / cases as f64
+    );
+}

@@ -42,7 +42,10 @@ use touchdown_core::{Body, Camera, Ned, Pose};
 use crate::camera::SimCamera;
 use crate::scene::{Coverage, GroundBox, PrismFace, Scene};
 
+mod pyramid;
 mod sensor;
+
+use pyramid::{TexturePyramid, TileCursor, TileKey, TileRect};
 
 pub use sensor::Sensor;
 
@@ -189,11 +192,14 @@ pub struct Renderer {
     center_rays: Vec<[f64; 3]>,
     /// Sample offsets inside a pixel, in [0, 1)².
     pattern: Vec<[f64; 2]>,
-    /// Per-frame traced corners.
-    corner_hits: Vec<Hit>,
-    /// Texture sampled every second pixel corner, `(W/2+1) × (H/2+1)`; NaN where the corner does
-    /// not see the ground.
-    tex_grid: Vec<f32>,
+    /// Pixel-corner rays in f32, `x` and `y` apart (the plain-ground pass).
+    corner_x: Vec<f32>,
+    corner_y: Vec<f32>,
+    /// Pixel-centre rays in f32.
+    center_x: Vec<f32>,
+    center_y: Vec<f32>,
+    /// The baked ground texture.
+    pyramid: TexturePyramid,
     /// Linear radiance of the current frame.
     radiance: Vec<f32>,
     /// Accumulator for motion blur.
@@ -206,6 +212,9 @@ pub struct Renderer {
 /// Largest spacing (px) of image motion between two motion-blur sub-frames: finer than the
 /// anti-aliasing of the edges, so the blur is a smooth smear and not a set of ghost images.
 pub const MAX_BLUR_SAMPLE_SPACING_PX: f64 = 0.25;
+
+/// Spacing (px) of the image grid on which [`Renderer::image_motion_bound_px`] follows points.
+pub const MOTION_GRID_PX: usize = 40;
 
 fn sample_pattern(n: usize) -> Vec<[f64; 2]> {
     // Fibonacci numbers get the Fibonacci lattice; others the rank-1 lattice with the closest
@@ -259,6 +268,10 @@ impl Renderer {
         }
         let max_ray_slope = corner_rays.iter().map(|r| r[0].hypot(r[1])).fold(0.0, f64::max);
         Ok(Self {
+            corner_x: corner_rays.iter().map(|r| r[0] as f32).collect(),
+            corner_y: corner_rays.iter().map(|r| r[1] as f32).collect(),
+            center_x: center_rays.iter().map(|r| r[0] as f32).collect(),
+            center_y: center_rays.iter().map(|r| r[1] as f32).collect(),
             scene: scene.clone(),
             camera: camera.clone(),
             options,
@@ -268,8 +281,7 @@ impl Renderer {
             corner_rays,
             center_rays,
             pattern: sample_pattern(options.samples),
-            corner_hits: vec![Hit::Sky; (w + 1) * (h + 1)],
-            tex_grid: vec![f32::NAN; (w / 2 + 1) * (h / 2 + 1)],
+            pyramid: TexturePyramid::new(pyramid::DEFAULT_TILE_CAPACITY),
             radiance: vec![0.0; w * h],
             accum: vec![0.0; w * h],
             sensor: Sensor::new(camera.config()),
@@ -302,19 +314,76 @@ impl Renderer {
     /// camera poses `start` and `end`; infinite when the camera is too close to the scene for a
     /// bound (within 5 cm of the top of the highest object).
     ///
-    /// For a point at depth Z seen along a normalised ray (x, y) with |(x, y)| ≤ r, a camera
-    /// translation Δp moves it by at most f·|Δp|·(1 + r)/Z pixels and a rotation Δθ by at most
-    /// f·Δθ·(1 + r²). Every surface lies at least h (the camera's height above the highest
-    /// surface: the ground, or the prism's top) away along the ray, so Z ≥ h/√(1 + r²). The
-    /// bound is scaled by 1.25 for lens distortion (which changes the local magnification by far
-    /// less than that for every camera the configuration accepts).
+    /// Every visible point lies, along its pixel's ray, between the plane of the highest surface
+    /// (the prism's top, or the ground) and infinity; its image motion between two nearby poses
+    /// is the rotation's motion plus a translation part proportional to the inverse depth, so it
+    /// lies between the motions of the points where the ray meets that plane, the ground and
+    /// infinity. Those are computed exactly (through the true, distorted camera) for the pixel
+    /// corners of a grid every [`MOTION_GRID_PX`] px over the whole image, borders included; the
+    /// largest is scaled by 1.25 for pixels between grid nodes (the motion field of a plane is a
+    /// ratio of affine functions of the ray, smooth at that scale) plus 0.01 px. Where a point
+    /// leaves the front of the camera the analytic bound
+    /// ([`Renderer::image_motion_bound_analytic_px`]) is used.
     pub fn image_motion_bound_px(&self, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>) -> f64 {
+        let top_m = self.scene.prism().map_or(0.0, |p| p.height_m);
+        let height_m = -start.translation().z.max(end.translation().z) - top_m;
+        if height_m.is_nan() || height_m <= 0.05 {
+            return f64::INFINITY;
+        }
+        let (w, h) = (self.width, self.height);
+        let grid = |n: usize| -> Vec<usize> {
+            (0..=n).step_by(MOTION_GRID_PX).chain((!n.is_multiple_of(MOTION_GRID_PX)).then_some(n)).collect()
+        };
+        let (cols, rows) = (grid(w), grid(h));
+        let (rs, re_inv) = (start.iso.rotation, end.iso.rotation.inverse());
+        let (os, oe) = (start.iso.translation.vector, end.iso.translation.vector);
+        let model = self.camera.model();
+        let planes_d: &[f64] = if top_m > 0.0 { &[0.0, -top_m] } else { &[0.0] };
+        let mut worst = 0.0f64;
+        for &cj in &rows {
+            for &ci in &cols {
+                let Some(ray) = self.corner_rays.get(cj * (w + 1) + ci) else { continue };
+                let px = [ci as f64 - 0.5, cj as f64 - 0.5];
+                let d = rs * Vector3::new(ray[0], ray[1], ray[2]);
+                // the point at infinity: rotation only; then where the ray meets each plane
+                let far = re_inv * d;
+                let mut pts = [[far.x, far.y, far.z]; 3];
+                let mut n = 1;
+                if d.z > 0.0 {
+                    for &plane in planes_d {
+                        let t = (plane - os.z) / d.z;
+                        if t > 0.0 {
+                            let q = re_inv * (os + d * t - oe);
+                            pts[n] = [q.x, q.y, q.z];
+                            n += 1;
+                        }
+                    }
+                }
+                for q in &pts[..n] {
+                    match model.project(q) {
+                        Some(p) => worst = worst.max((p[0] - px[0]).hypot(p[1] - px[1])),
+                        None => return self.image_motion_bound_analytic_px(start, end),
+                    }
+                }
+            }
+        }
+        1.25 * worst + 0.01
+    }
+
+    /// The analytic bound of [`Renderer::image_motion_bound_px`], looser but valid for any
+    /// pose change: for a point at depth Z seen along a normalised ray (x, y) with
+    /// |(x, y)| ≤ r, a camera translation Δp moves it by at most f·|Δp|·(1 + r)/Z pixels and a
+    /// rotation Δθ by at most f·Δθ·(1 + r²). Every surface lies at least h (the camera's height
+    /// above the highest surface: the ground, or the prism's top) away along the ray, so
+    /// Z ≥ h/√(1 + r²). The bound is scaled by 1.25 for lens distortion (which changes the local
+    /// magnification by far less than that for every camera the configuration accepts).
+    pub fn image_motion_bound_analytic_px(&self, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>) -> f64 {
         let model = self.camera.model();
         let f = model.fx.max(model.fy);
         let r = self.max_ray_slope;
         let top_m = self.scene.prism().map_or(0.0, |p| p.height_m);
         let height_m = -start.translation().z.max(end.translation().z) - top_m;
-        if !(height_m > 0.05) {
+        if height_m.is_nan() || height_m <= 0.05 {
             return f64::INFINITY;
         }
         let dp_m = (end.translation() - start.translation()).norm();
@@ -387,43 +456,116 @@ impl Renderer {
             (Vector3::new(op[0], op[1], op[2]), rp)
         });
         let prism_window = self.prism_window(&r, &o);
-        let geo = FrameGeometry { scene: &self.scene, r, o, prism, prism_window, buried: o.z >= 0.0 };
+        let buried = o.z >= 0.0;
+        let geo = FrameGeometry { scene: &self.scene, r, o, prism, prism_window, buried };
         let w = self.width;
-        // 1. trace the corner grid
-        let corner_rays = &self.corner_rays;
-        self.corner_hits.par_chunks_mut(w + 1).zip(corner_rays.par_chunks(w + 1)).for_each(|(hits, rays)| {
-            for (h, ray) in hits.iter_mut().zip(rays) {
-                *h = geo.trace(ray);
-            }
-        });
-        // 2. the texture on a 2-pixel lattice (see `texture_lattice`)
-        let textured = self.scene.is_textured();
-        if textured {
-            texture_lattice(&self.scene, &self.corner_hits, w, self.height, &mut self.tex_grid);
+        if buried {
+            // the ground is opaque: every ray is dark
+            self.radiance.iter_mut().for_each(|v| *v = 0.0);
+            return Ok(&self.radiance);
         }
-        // 3. shade pixels
-        let tex_grid = &self.tex_grid;
-        let tw = w / 2 + 1;
-        let corner_hits = &self.corner_hits;
-        let center_rays = &self.center_rays;
-        let pattern = &self.pattern;
-        let all = self.options.supersample_all;
-        self.radiance.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
-            let top = &corner_hits[j * (w + 1)..(j + 1) * (w + 1)];
-            let bot = &corner_hits[(j + 1) * (w + 1)..(j + 2) * (w + 1)];
-            let rtop = &corner_rays[j * (w + 1)..(j + 1) * (w + 1)];
-            let rbot = &corner_rays[(j + 1) * (w + 1)..(j + 2) * (w + 1)];
-            for (i, px) in row.iter_mut().enumerate() {
-                let c = [top[i], top[i + 1], bot[i + 1], bot[i]];
-                let tex = if textured { interpolate_texture(tex_grid, tw, i, j) } else { None };
-                let single = if all { None } else { shade_uniform(&geo, &c, &center_rays[j * w + i], tex) };
-                *px = match single {
-                    Some(v) => v,
-                    None => supersample(&geo, [&rtop[i], &rtop[i + 1], &rbot[i], &rbot[i + 1]], &c, pattern),
-                };
-            }
-        });
+        let plane = GroundPlane::new(&self.scene, &r, &o, prism_window, self.options.supersample_all);
+        // 1. the texture tiles this frame needs, baked before the pixel pass
+        let textured = self.scene.is_textured();
+        self.pyramid.begin_frame([o.x, o.y]);
+        if textured {
+            let rects = self.tile_rects(&plane);
+            self.pyramid.prepare(&self.scene, &rects, MAX_TILE_TABLE);
+        }
+        // 2. shade the rows
+        let ctx = RowContext {
+            geo: &geo,
+            plane: &plane,
+            pyramid: &self.pyramid,
+            textured,
+            flat_albedo: self.scene.texture_albedo(0.0, 0.0, 1.0),
+            corner_x: &self.corner_x,
+            corner_y: &self.corner_y,
+            center_x: &self.center_x,
+            center_y: &self.center_y,
+            corner_rays: &self.corner_rays,
+            center_rays: &self.center_rays,
+            pattern: &self.pattern,
+            width: w,
+        };
+        let missed: Vec<TileKey> = self
+            .radiance
+            .par_chunks_mut(w * BAND_ROWS)
+            .enumerate()
+            .map_init(
+                || BandScratch::new(w),
+                |scratch, (b, band)| {
+                    let mut missed = Vec::new();
+                    ctx.shade_band(b * BAND_ROWS, band, scratch, &mut missed);
+                    missed
+                },
+            )
+            .reduce(Vec::new, |mut a, b| {
+                a.extend(b);
+                a
+            });
+        // 3. tiles the lookups missed (rare: slivers between the pre-pass samples) are baked for
+        //    the next frames; this frame already used their exact values
+        if !missed.is_empty() {
+            self.pyramid.bake_missed(&self.scene, missed);
+        }
         Ok(&self.radiance)
+    }
+
+    /// Tiles of the texture pyramid the plain-ground pixels of this frame need: from the ground
+    /// points of every 8th pixel corner, the box of each 8 × 8-pixel cell and the pyramid levels
+    /// of its footprint range.
+    fn tile_rects(&self, plane: &GroundPlane) -> Vec<TileRect> {
+        const STEP: usize = 8;
+        let (w, h) = (self.width, self.height);
+        let xs: Vec<usize> = (0..=w).step_by(STEP).chain((!w.is_multiple_of(STEP)).then_some(w)).collect();
+        let ys: Vec<usize> = (0..=h).step_by(STEP).chain((!h.is_multiple_of(STEP)).then_some(h)).collect();
+        let project_row = |cj: usize| -> Vec<Option<(f32, f32)>> {
+            xs.iter()
+                .map(|&ci| {
+                    let k = cj * (w + 1) + ci;
+                    plane.project(self.corner_x[k], self.corner_y[k])
+                })
+                .collect()
+        };
+        let rows: Vec<Vec<Option<(f32, f32)>>> = ys.par_iter().map(|&cj| project_row(cj)).collect();
+        let mut rects: Vec<TileRect> = Vec::new();
+        for b in 0..ys.len().saturating_sub(1) {
+            let cell_h = (ys[b + 1] - ys[b]) as f32;
+            for a in 0..xs.len().saturating_sub(1) {
+                let cell_w = (xs[a + 1] - xs[a]) as f32;
+                let pts = [rows[b][a], rows[b][a + 1], rows[b + 1][a], rows[b + 1][a + 1]];
+                let mut bx = [f32::INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::NEG_INFINITY];
+                let mut all = true;
+                for p in pts {
+                    match p {
+                        Some((n, e)) => bx = [bx[0].min(n), bx[1].max(n), bx[2].min(e), bx[3].max(e)],
+                        None => all = false,
+                    }
+                }
+                if !all {
+                    // a cell across the horizon: its ground pixels fall back to exact texels
+                    continue;
+                }
+                // mean footprint of the cell's pixels, and a range around it for the variation
+                // of the footprint inside the cell
+                let extent = (bx[1] - bx[0]).max(bx[3] - bx[2]);
+                // (an affine map scales a pixel's box to the cell's: ±20 % covers the change of
+                // the footprint over 8 px except at grazing angles, whose misses fall back)
+                let l0 = pyramid::level_of(0.8 * extent / cell_w.max(cell_h));
+                let l1 = pyramid::level_of(1.25 * extent / cell_w.min(cell_h).max(1.0));
+                for l in l0..=l1 {
+                    let r = self.pyramid.tile_rect(l, bx[0], bx[1], bx[2], bx[3]);
+                    let same = rects.last().is_some_and(|q| {
+                        q.level == r.level && q.i0 == r.i0 && q.i1 == r.i1 && q.j0 == r.j0 && q.j1 == r.j1
+                    });
+                    if !same {
+                        rects.push(r);
+                    }
+                }
+            }
+        }
+        rects
     }
 
     /// The normalised-plane box containing the prism's projection, or `None` if the prism is
@@ -495,69 +637,338 @@ fn interpolate(a: &Isometry3<f64>, b: &Isometry3<f64>, s: f64) -> Isometry3<f64>
     Isometry3::from_parts(t.into(), q)
 }
 
-/// Samples the ground texture at every second pixel corner (where the corner sees the ground),
-/// with the footprint of a 2-pixel cell. Texture-only pixels are then shaded by bilinear
-/// interpolation of this lattice at their centre: the texture is band-limited to ≥ 2 footprints
-/// anyway (its octaves fade out below 4 footprints), so the lattice costs little detail and saves
-/// three quarters of the texture evaluations, which dominate the frame time.
-fn texture_lattice(scene: &Scene, corner_hits: &[Hit], w: usize, h: usize, out: &mut [f32]) {
-    let tw = w / 2 + 1;
-    let ground = |ci: usize, cj: usize| -> Option<(f64, f64)> {
-        match corner_hits.get(cj.min(h) * (w + 1) + ci.min(w)) {
-            Some(Hit::Ground(n, e)) => Some((*n, *e)),
-            _ => None,
+/// Largest number of entries of the per-frame tile table (a guard against pathological views;
+/// beyond it lookups fall back to exact texels).
+const MAX_TILE_TABLE: usize = 1 << 20;
+
+/// Smallest `d_z` (the down component of a normalised ray `(x, y, 1)` in NED) that the f32 pass
+/// trusts to mean "towards the ground" (or, negated, "towards the sky"): the f32 rotation of a
+/// ray is within ≈ 1e-6 of the f64 one, so beyond 1e-5 both agree on the side of the horizon.
+const DZ_EPS: f32 = 1e-5;
+
+/// The ground plane as a projective map of the normalised ray, in f32 and relative to the
+/// camera's ground point: `d = R·(x, y, 1)`, `t = h / d_z`, ground point `t·(d_n, d_e)`.
+struct GroundPlane {
+    r: [f32; 9],
+    /// Camera height above the ground (m).
+    h: f32,
+    /// Decal boxes relative to the camera's ground point, grown by the f32 rounding margin.
+    decal_boxes: Vec<[f32; 4]>,
+    /// Prism window in normalised coordinates grown by the f32 rounding margin, when there is a
+    /// prism; `Some(None)`: a prism whose window is unknown (every pixel takes the exact path).
+    prism_window: Option<Option<[f32; 4]>>,
+    /// Every pixel takes the exact path (reference mode).
+    exact_only: bool,
+}
+
+impl GroundPlane {
+    fn new(
+        scene: &Scene,
+        r: &Matrix3<f64>,
+        o: &Vector3<f64>,
+        prism_window: Option<[f64; 4]>,
+        exact_only: bool,
+    ) -> Self {
+        let rf = [
+            r[(0, 0)] as f32,
+            r[(0, 1)] as f32,
+            r[(0, 2)] as f32,
+            r[(1, 0)] as f32,
+            r[(1, 1)] as f32,
+            r[(1, 2)] as f32,
+            r[(2, 0)] as f32,
+            r[(2, 1)] as f32,
+            r[(2, 2)] as f32,
+        ];
+        let decal_boxes = scene
+            .decal_boxes()
+            .iter()
+            .map(|b| {
+                let rel = [b[0] - o.x, b[1] - o.x, b[2] - o.y, b[3] - o.y];
+                // f32 ground points are within a few ulp (≈ 1e-6 relative) of the f64 trace near
+                // the box: a margin of 1e-5 of the distance, plus 1 µm, keeps the f32 test
+                // conservative
+                let far = rel.iter().fold(o.z.abs(), |m, v| m.max(v.abs()));
+                let m = 1e-5 * far + 1e-6;
+                [(rel[0] - m) as f32, (rel[1] + m) as f32, (rel[2] - m) as f32, (rel[3] + m) as f32]
+            })
+            .collect();
+        let prism_window = scene.prism().map(|_| {
+            prism_window.map(|b| {
+                // the ray tables in f32 are within 1 ulp (≈ 1e-7 relative) of the f64 ones
+                let m = 1e-6 * (1.0 + b.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+                [(b[0] - m) as f32, (b[1] + m) as f32, (b[2] - m) as f32, (b[3] + m) as f32]
+            })
+        });
+        Self { r: rf, h: (-o.z) as f32, decal_boxes, prism_window, exact_only }
+    }
+
+    /// `d_z` of a ray.
+    #[inline]
+    fn dz(&self, x: f32, y: f32) -> f32 {
+        self.r[6] * x + self.r[7] * y + self.r[8]
+    }
+
+    /// The ground point of a ray relative to the camera's ground point, when it clearly points
+    /// at the ground.
+    #[inline]
+    fn project(&self, x: f32, y: f32) -> Option<(f32, f32)> {
+        let dz = self.dz(x, y);
+        if dz.is_nan() || dz <= DZ_EPS {
+            return None;
         }
-    };
-    out.par_chunks_mut(tw).enumerate().for_each(|(gj, row)| {
-        for (gi, t) in row.iter_mut().enumerate() {
-            let (ci, cj) = (2 * gi, 2 * gj);
-            *t = match ground(ci, cj) {
-                None => f32::NAN,
-                Some((n, e)) => {
-                    // footprint: the largest ground step to a lattice neighbour
-                    let mut fp = 0.0f64;
-                    for (ni, nj) in [(ci + 2, cj), (ci.saturating_sub(2), cj), (ci, cj + 2), (ci, cj.saturating_sub(2))]
-                    {
-                        if let Some((n2, e2)) = ground(ni, nj) {
-                            fp = fp.max((n2 - n).abs().max((e2 - e).abs()));
+        let t = self.h / dz;
+        Some((t * (self.r[0] * x + self.r[1] * y + self.r[2]), t * (self.r[3] * x + self.r[4] * y + self.r[5])))
+    }
+
+    /// True when a ray may see the prism.
+    #[inline]
+    fn in_prism_window(&self, x: f32, y: f32) -> bool {
+        match self.prism_window {
+            None => false,
+            Some(None) => true,
+            Some(Some([x0, x1, y0, y1])) => x >= x0 && x <= x1 && y >= y0 && y <= y1,
+        }
+    }
+
+    /// True when a ground box (relative, m) meets a decal's box.
+    #[inline]
+    fn meets_decal(&self, n0: f32, n1: f32, e0: f32, e1: f32) -> bool {
+        self.decal_boxes.iter().any(|b| n1 >= b[0] && n0 <= b[1] && e1 >= b[2] && e0 <= b[3])
+    }
+}
+
+/// Rows of pixels shaded together; inside a band, pixels go in blocks of
+/// `BAND_ROWS × BLOCK_COLS`, so that the texture tiles a block reads stay in cache.
+const BAND_ROWS: usize = 16;
+/// Columns of a block (see [`BAND_ROWS`]).
+const BLOCK_COLS: usize = 16;
+
+/// f32 ground points of one row of rays: `(n, e, d_z)`, `n = e = NaN` where the ray does not
+/// clearly see the ground.
+type RayRow = [Vec<f32>; 3];
+
+/// Per-thread buffers of the band pass: the projected corner rows and centre rows of a band and
+/// the rows' prism masks.
+struct BandScratch {
+    corners: Vec<RayRow>,
+    centers: Vec<RayRow>,
+    prism: Vec<Vec<bool>>,
+}
+
+impl BandScratch {
+    fn new(w: usize) -> Self {
+        let v = |n: usize| [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        Self {
+            corners: (0..=BAND_ROWS).map(|_| v(w + 1)).collect(),
+            centers: (0..BAND_ROWS).map(|_| v(w)).collect(),
+            prism: (0..BAND_ROWS).map(|_| vec![false; w + 1]).collect(),
+        }
+    }
+}
+
+/// Projects rays onto the ground: `(n, e, d_z)` per ray, `n = e = NaN` where `d_z ≤ DZ_EPS`.
+#[inline]
+fn project_rays(plane: &GroundPlane, xs: &[f32], ys: &[f32], out: &mut RayRow) {
+    let [on, oe, odz] = out;
+    let r = &plane.r;
+    for ((((&x, &y), n), e), dz) in xs.iter().zip(ys).zip(on.iter_mut()).zip(oe.iter_mut()).zip(odz.iter_mut()) {
+        let z = r[6] * x + r[7] * y + r[8];
+        let t = if z > DZ_EPS { plane.h / z } else { f32::NAN };
+        *n = t * (r[0] * x + r[1] * y + r[2]);
+        *e = t * (r[3] * x + r[4] * y + r[5]);
+        *dz = z;
+    }
+}
+
+/// What the row pass needs, shared by all rows of a frame.
+struct RowContext<'a> {
+    geo: &'a FrameGeometry<'a>,
+    plane: &'a GroundPlane,
+    pyramid: &'a TexturePyramid,
+    textured: bool,
+    flat_albedo: f32,
+    corner_x: &'a [f32],
+    corner_y: &'a [f32],
+    center_x: &'a [f32],
+    center_y: &'a [f32],
+    corner_rays: &'a [[f64; 3]],
+    center_rays: &'a [[f64; 3]],
+    pattern: &'a [[f64; 2]],
+    width: usize,
+}
+
+impl<'a> RowContext<'a> {
+    /// The plain-ground texture of a pixel: centre `(n, e)` relative to the camera's ground
+    /// point, footprint `fp` (the larger side of the box of its four corners' ground points).
+    #[inline]
+    fn texture(&self, n: f32, e: f32, fp: f32, cursor: &mut TileCursor<'a>, missed: &mut Vec<TileKey>) -> f32 {
+        if self.textured { self.pyramid.sample(self.geo.scene, n, e, fp, cursor, missed) } else { self.flat_albedo }
+    }
+
+    /// Shades the band of pixel rows starting at row `j0` (`band` holds whole rows).
+    fn shade_band(&self, j0: usize, band: &mut [f32], s: &mut BandScratch, missed: &mut Vec<TileKey>) {
+        let mut cursor = TileCursor::new();
+        let w = self.width;
+        let rows = band.len() / w.max(1);
+        for (r, out) in s.corners.iter_mut().enumerate().take(rows + 1) {
+            let c = (j0 + r) * (w + 1);
+            project_rays(self.plane, &self.corner_x[c..c + w + 1], &self.corner_y[c..c + w + 1], out);
+        }
+        for (r, out) in s.centers.iter_mut().enumerate().take(rows) {
+            let c = (j0 + r) * w;
+            project_rays(self.plane, &self.center_x[c..c + w], &self.center_y[c..c + w], out);
+        }
+        let prism = self.plane.prism_window.is_some();
+        if prism {
+            for (r, mask) in s.prism.iter_mut().enumerate().take(rows) {
+                let (c0, c1) = ((j0 + r) * (w + 1), (j0 + r + 1) * (w + 1));
+                for (i, p) in mask.iter_mut().enumerate() {
+                    *p = self.plane.in_prism_window(self.corner_x[c0 + i], self.corner_y[c0 + i])
+                        || self.plane.in_prism_window(self.corner_x[c1 + i], self.corner_y[c1 + i]);
+                }
+            }
+        }
+        // plain-ground pixels of a block row: (column, n, e, fp), then their fetched texels
+        let mut plain = [(0usize, 0.0f32, 0.0f32, 0.0f32); BLOCK_COLS];
+        let mut fetched = [pyramid::Fetched::default(); BLOCK_COLS];
+        for c0 in (0..w).step_by(BLOCK_COLS) {
+            let c1 = (c0 + BLOCK_COLS).min(w);
+            for r in 0..rows {
+                let (top, bot, mid) = (&s.corners[r], &s.corners[r + 1], &s.centers[r]);
+                let mask = &s.prism[r];
+                let row = &mut band[r * w..(r + 1) * w];
+                let mut np = 0;
+                for i in c0..c1 {
+                    let in_prism = prism && (mask[i] || mask[i + 1]);
+                    match self.pixel(j0 + r, i, [top, bot, mid], in_prism, &mut cursor, missed) {
+                        Pixel::Value(v) => row[i] = v,
+                        Pixel::Plain(n, e, fp) => {
+                            if let Some(p) = plain.get_mut(np) {
+                                *p = (i, n, e, fp);
+                                np += 1;
+                            }
                         }
                     }
-                    scene.texture_albedo(n, e, fp)
                 }
-            };
+                if !self.textured {
+                    for &(i, ..) in &plain[..np] {
+                        row[i] = self.flat_albedo;
+                    }
+                    continue;
+                }
+                for (f, &(_, n, e, fp)) in fetched.iter_mut().zip(&plain[..np]) {
+                    *f = self.pyramid.fetch(self.geo.scene, n, e, fp, &mut cursor, missed);
+                }
+                for (f, &(i, n, e, fp)) in fetched.iter().zip(&plain[..np]) {
+                    row[i] = self.pyramid.resolve(self.geo.scene, f, n, e, fp);
+                }
+            }
         }
-    });
-}
-
-/// Bilinear interpolation of the texture lattice at the centre of pixel (i, j), which lies at
-/// lattice coordinates ((i + ½)/2, (j + ½)/2); `None` if a lattice point is missing.
-#[inline]
-fn interpolate_texture(grid: &[f32], tw: usize, i: usize, j: usize) -> Option<f32> {
-    let (i0, j0) = (i / 2, j / 2);
-    let fx = if i.is_multiple_of(2) { 0.25f32 } else { 0.75 };
-    let fy = if j.is_multiple_of(2) { 0.25f32 } else { 0.75 };
-    if i0 + 1 >= tw {
-        return None;
     }
-    let a = *grid.get(j0 * tw + i0)?;
-    let b = *grid.get(j0 * tw + i0 + 1)?;
-    let c = *grid.get((j0 + 1) * tw + i0)?;
-    let d = *grid.get((j0 + 1) * tw + i0 + 1)?;
-    let v = (a + (b - a) * fx) + ((c + (d - c) * fx) - (a + (b - a) * fx)) * fy;
-    if v.is_nan() { None } else { Some(v) }
+
+    /// Shades pixel `(i, j)` from its projected corner rows and centre row.
+    #[inline]
+    fn pixel(
+        &self,
+        j: usize,
+        i: usize,
+        rows: [&RayRow; 3],
+        in_prism: bool,
+        cursor: &mut TileCursor<'a>,
+        missed: &mut Vec<TileKey>,
+    ) -> Pixel {
+        let [[tn, te, tz], [bn, be, bz], [mn, me, mz]] = rows;
+        if !self.plane.exact_only && !in_prism {
+            let zmin = tz[i].min(tz[i + 1]).min(bz[i]).min(bz[i + 1]).min(mz[i]);
+            if zmin > DZ_EPS {
+                let n0 = tn[i].min(tn[i + 1]).min(bn[i]).min(bn[i + 1]);
+                let n1 = tn[i].max(tn[i + 1]).max(bn[i]).max(bn[i + 1]);
+                let e0 = te[i].min(te[i + 1]).min(be[i]).min(be[i + 1]);
+                let e1 = te[i].max(te[i + 1]).max(be[i]).max(be[i + 1]);
+                if !self.plane.meets_decal(n0, n1, e0, e1) {
+                    return Pixel::Plain(mn[i], me[i], (n1 - n0).max(e1 - e0));
+                }
+            } else {
+                let zmax = tz[i].max(tz[i + 1]).max(bz[i]).max(bz[i + 1]);
+                if zmax < -DZ_EPS {
+                    return Pixel::Value(self.geo.scene.sky_radiance());
+                }
+            }
+        }
+        Pixel::Value(self.shade_exact(j, i, rows, cursor, missed))
+    }
+
+    /// The exact path of a pixel: its corners traced in f64, one sample where they show one
+    /// uniform region, else supersampling.
+    #[inline(never)]
+    fn shade_exact(
+        &self,
+        j: usize,
+        i: usize,
+        rows: [&RayRow; 3],
+        cursor: &mut TileCursor<'a>,
+        missed: &mut Vec<TileKey>,
+    ) -> f32 {
+        let w = self.width;
+        let geo = self.geo;
+        let r = self.corner_rays;
+        let (k0, k1) = (j * (w + 1) + i, (j + 1) * (w + 1) + i);
+        let rays = [&r[k0], &r[k0 + 1], &r[k1], &r[k1 + 1]];
+        let c = [geo.trace(rays[0]), geo.trace(rays[1]), geo.trace(rays[3]), geo.trace(rays[2])];
+        let shade = if self.plane.exact_only { Uniform::Edge } else { shade_uniform(geo, &c) };
+        match shade {
+            Uniform::Value(v) => v,
+            Uniform::Edge => supersample(geo, rays, &c, self.pattern),
+            Uniform::Texture(b) => {
+                let [[tn, te, tz], [bn, be, bz], [mn, me, mz]] = rows;
+                let zmin = tz[i].min(tz[i + 1]).min(bz[i]).min(bz[i + 1]).min(mz[i]);
+                if zmin > DZ_EPS {
+                    // the same texture lookup as the plain-ground pass
+                    let fp = (tn[i].max(tn[i + 1]).max(bn[i]).max(bn[i + 1])
+                        - tn[i].min(tn[i + 1]).min(bn[i]).min(bn[i + 1]))
+                    .max(
+                        te[i].max(te[i + 1]).max(be[i]).max(be[i + 1]) - te[i].min(te[i + 1]).min(be[i]).min(be[i + 1]),
+                    );
+                    return self.texture(mn[i], me[i], fp, cursor, missed);
+                }
+                // grazing rays the f32 pass does not trust: the exact texture at the centre
+                let fp = (b.n1 - b.n0).max(b.e1 - b.e0);
+                match geo.trace(&self.center_rays[j * w + i]) {
+                    Hit::Ground(n, e) => geo.scene.texture_albedo(n, e, fp),
+                    _ => supersample(geo, rays, &c, self.pattern),
+                }
+            }
+        }
+    }
 }
 
-/// Shades a pixel with one sample if its four corners `c` (TL, TR, BR, BL) show one uniform
-/// region; `None` when it must be supersampled. `tex` is the interpolated texture at the pixel
-/// centre, when available.
+/// A pixel of the band pass: its value, or plain ground to be textured at the centre `(n, e)`
+/// (relative to the camera's ground point, m) with footprint `fp` (m).
+enum Pixel {
+    Value(f32),
+    Plain(f32, f32, f32),
+}
+
+/// How a pixel whose corners were traced is shaded.
+enum Uniform {
+    /// One value for the whole pixel.
+    Value(f32),
+    /// Ground texture only (no decal in the footprint box).
+    Texture(GroundBox),
+    /// An edge may cross the pixel: supersample.
+    Edge,
+}
+
+/// Classifies a pixel by its four traced corners `c` (TL, TR, BR, BL).
 #[inline]
-fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4], center_ray: &[f64; 3], tex: Option<f32>) -> Option<f32> {
+fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4]) -> Uniform {
     if !(c[0].same_surface(&c[1]) && c[0].same_surface(&c[2]) && c[0].same_surface(&c[3])) {
-        return None;
+        return Uniform::Edge;
     }
     match c[0] {
-        Hit::Sky => Some(geo.scene.sky_radiance()),
-        Hit::Dark => Some(0.0),
+        Hit::Sky => Uniform::Value(geo.scene.sky_radiance()),
+        Hit::Dark => Uniform::Value(0.0),
         Hit::Ground(..) => {
             let mut b =
                 GroundBox { n0: f64::INFINITY, n1: f64::NEG_INFINITY, e0: f64::INFINITY, e1: f64::NEG_INFINITY };
@@ -570,26 +981,18 @@ fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4], center_ray: &[f64; 3], t
                 }
             }
             match geo.scene.ground_coverage(&b) {
-                Coverage::Uniform(a) => Some(a),
-                Coverage::Edge => None,
-                Coverage::Outside => {
-                    if tex.is_some() {
-                        return tex;
-                    }
-                    let fp = (b.n1 - b.n0).max(b.e1 - b.e0);
-                    // no decal in the footprint: the texture alone
-                    match geo.trace(center_ray) {
-                        Hit::Ground(n, e) => Some(geo.scene.texture_albedo(n, e, fp)),
-                        _ => None,
-                    }
-                }
+                Coverage::Uniform(a) => Uniform::Value(a),
+                Coverage::Edge => Uniform::Edge,
+                Coverage::Outside => Uniform::Texture(b),
             }
         }
         Hit::Prism(face, _) => {
-            let prism = geo.scene.prism()?;
+            let Some(prism) = geo.scene.prism() else {
+                return Uniform::Edge;
+            };
             let light = geo.scene.face_light(face);
             if face != PrismFace::Top {
-                return Some(prism.face_albedo(face, [0.0; 2]) * light);
+                return Uniform::Value(prism.face_albedo(face, [0.0; 2]) * light);
             }
             let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
             for h in c {
@@ -601,8 +1004,8 @@ fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4], center_ray: &[f64; 3], t
                 }
             }
             match prism.top_coverage(x0, x1, y0, y1) {
-                Coverage::Uniform(a) => Some(a * light),
-                _ => None,
+                Coverage::Uniform(a) => Uniform::Value(a * light),
+                _ => Uniform::Edge,
             }
         }
     }
