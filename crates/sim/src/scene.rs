@@ -828,6 +828,13 @@ impl Scene {
         self.texture.crack_reach(footprint_m.max(1e-4))
     }
 
+    /// The crack parameters `(w, k)`: no crack shows where `|crack noise| ≥ w + max(k·fp, w/2)`
+    /// (the reach of [`Scene::texture_crack_reach`]); `None` without cracks.
+    pub(crate) fn texture_crack_params(&self) -> Option<(f64, f64)> {
+        (self.texture.textured && self.texture.crack_w > 0.0)
+            .then_some((self.texture.crack_w, 1.5 / CRACK_WAVELENGTH_M))
+    }
+
     /// The texture's sharp terms (blobs, cracks, clutter) over a smooth albedo `base`, with the
     /// crack noise `crack_noise` when given (else evaluated): exactly [`Scene::texture_albedo`]
     /// when `base` and the noise are exact.

@@ -281,7 +281,7 @@ impl Renderer {
             corner_rays,
             center_rays,
             pattern: sample_pattern(options.samples),
-            pyramid: TexturePyramid::new(pyramid::DEFAULT_TILE_CAPACITY),
+            pyramid: TexturePyramid::new(scene, pyramid::DEFAULT_TILE_CAPACITY),
             radiance: vec![0.0; w * h],
             accum: vec![0.0; w * h],
             sensor: Sensor::new(camera.config()),

@@ -91,8 +91,11 @@ struct Tile {
     /// The same texels' `(g_b, crack)`, read by levels with two fading octaves and by samples
     /// that need the sharp terms.
     extra: Box<[[f32; 2]; STRIDE * STRIDE]>,
-    /// Bit `8·bi + bj`: a blob, clutter or crack may reach block `(bi, bj)`.
+    /// Bit `8·bi + bj`: a blob or a piece of clutter may reach block `(bi, bj)`.
     sharp: u64,
+    /// Bit `8·bi + bj`: a crack may reach block `(bi, bj)` (decided per sample from the
+    /// interpolated crack noise).
+    crack: u64,
 }
 
 /// How the octaves behave over a level's footprints.
@@ -169,6 +172,9 @@ pub(crate) struct TexturePyramid {
     slots: Vec<Slot>,
     index: HashMap<TileKey, u32>,
     capacity: usize,
+    /// The crack's reach in noise units is `w + max(per_fp·fp, w/2)` (`Scene`'s crack
+    /// parameters `(w, per_fp)`), when the texture has cracks.
+    crack: Option<(f32, f32)>,
     frame: u64,
     /// Camera ground point of the current frame (m): ground coordinates are relative to it.
     origin_ne: [f64; 2],
@@ -223,12 +229,13 @@ pub(crate) struct TileRect {
 }
 
 impl TexturePyramid {
-    /// An empty pyramid bounded to `capacity` tiles.
-    pub(crate) fn new(capacity: usize) -> Self {
+    /// An empty pyramid of the texture of `scene`, bounded to `capacity` tiles.
+    pub(crate) fn new(scene: &Scene, capacity: usize) -> Self {
         Self {
             slots: Vec::new(),
             index: HashMap::new(),
             capacity: capacity.max(64),
+            crack: scene.texture_crack_params().map(|(w, k)| (w as f32, k as f32)),
             frame: 0,
             origin_ne: [0.0; 2],
             levels: [LevelView::default(); LEVELS],
@@ -446,6 +453,7 @@ impl TexturePyramid {
                 let k = li * STRIDE + lj;
                 let bit = (li / BLOCK as usize) * (TILE / BLOCK) as usize + lj / BLOCK as usize;
                 let sharp = (t.sharp >> bit) & 1 == 1;
+                let crack = (t.crack >> bit) & 1 == 1;
                 let m = &t.main;
                 let mut f = Fetched {
                     c: [m[k], m[k + 1], m[k + STRIDE], m[k + STRIDE + 1]],
@@ -454,8 +462,9 @@ impl TexturePyramid {
                     fv,
                     level: l,
                     sharp,
+                    crack,
                 };
-                if sharp || lv.two_fading {
+                if sharp || crack || lv.two_fading {
                     let x = &t.extra;
                     f.x = [x[k], x[k + 1], x[k + STRIDE], x[k + STRIDE + 1]];
                 }
@@ -466,7 +475,15 @@ impl TexturePyramid {
                 missed.push(TileKey { level: l as u8, ti: gi.div_euclid(TILE), tj: gj.div_euclid(TILE) });
                 let oct = level_octaves(l);
                 let t = [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| texel(scene, l, &oct, gi + a, gj + b));
-                Fetched { c: t.map(|t| [t[0], t[1]]), x: t.map(|t| [t[2], t[3]]), fu, fv, level: l, sharp: true }
+                Fetched {
+                    c: t.map(|t| [t[0], t[1]]),
+                    x: t.map(|t| [t[2], t[3]]),
+                    fu,
+                    fv,
+                    level: l,
+                    sharp: true,
+                    crack: true,
+                }
             }
         }
     }
@@ -480,8 +497,20 @@ impl TexturePyramid {
         let b = |k: usize| f.c[k][0] + wa * f.c[k][1] + wb * f.x[k][0];
         let base = bilerp4(b(0), b(1), b(2), b(3), f.fu, f.fv);
         // the flags hold for footprints below 2·fp_L (not above the top level)
-        if !(f.sharp || fp_m >= lv.fp_limit) {
+        if !(f.sharp || f.crack || fp_m >= lv.fp_limit) {
             return base.clamp(0.0, 1.0);
+        }
+        if !f.sharp && fp_m < lv.fp_limit {
+            // only a crack may be near: none is where the interpolated crack noise is beyond the
+            // crack's reach for this footprint (there the crack term is exactly 0); the f32 test
+            // is widened by 1e-5 relative for its rounding against the f64 one
+            let x = &f.x;
+            let c = bilerp4(x[0][1], x[1][1], x[2][1], x[3][1], f.fu, f.fv);
+            if let Some((w, per_fp)) = self.crack
+                && c.abs() >= (w + (per_fp * fp_m).max(0.5 * w)) * (1.0 + 1e-5) + 1e-7
+            {
+                return base.clamp(0.0, 1.0);
+            }
         }
         self.sharp(scene, base, f, rel_n, rel_e, fp_m)
     }
@@ -510,6 +539,7 @@ pub(crate) struct Fetched {
     fv: f32,
     level: usize,
     sharp: bool,
+    crack: bool,
 }
 
 /// The last tile a sequence of samples used.
@@ -574,6 +604,7 @@ fn bake_tile(scene: &Scene, key: &TileKey) -> Tile {
     let s = level_spacing_m(l);
     let blocks = TILE / BLOCK;
     let mut sharp = 0u64;
+    let mut crack = 0u64;
     let (n0, e0) = texel_point(l, gi0, gj0);
     let tile_m = TILE as f64 * s;
     let b = GroundBox { n0, n1: n0 + tile_m, e0, e1: e0 + tile_m };
@@ -614,12 +645,12 @@ fn bake_tile(scene: &Scene, key: &TileKey) -> Tile {
                     }
                 }
                 if near || (pos && neg) {
-                    sharp |= 1 << (bi * blocks + bj);
+                    crack |= 1 << (bi * blocks + bj);
                 }
             }
         }
     }
-    Tile { main, extra, sharp }
+    Tile { main, extra, sharp, crack }
 }
 
 #[cfg(test)]
@@ -664,7 +695,7 @@ mod tests {
             let (n, e) = (gi as f64 * s, gj as f64 * s);
             for fp in [1.0, 1.3, 1.77, 1.99] {
                 let fp = (level_fp_m(l) * fp) as f32;
-                let mut p = TexturePyramid::new(64);
+                let mut p = TexturePyramid::new(&scene, 64);
                 p.begin_frame([n, e]);
                 p.prepare(&scene, &[], 0);
                 let v = p.sample(&scene, 0.0, 0.0, fp, &mut TileCursor::new(), &mut missed);
@@ -680,10 +711,10 @@ mod tests {
     fn baked_and_fallback_lookups_agree() {
         let scene = Scene::new(&SceneConfig::default(), 3).unwrap();
         let origin = [12.3, -45.6];
-        let mut cold = TexturePyramid::new(256);
+        let mut cold = TexturePyramid::new(&scene, 256);
         cold.begin_frame(origin);
         cold.prepare(&scene, &[], 1 << 20);
-        let mut warm = TexturePyramid::new(256);
+        let mut warm = TexturePyramid::new(&scene, 256);
         warm.begin_frame(origin);
         let rects: Vec<TileRect> = (8..11).map(|l| warm.tile_rect(l, -3.0, 3.0, -2.0, 2.0)).collect();
         // footprints 0.02–0.05 m: levels 8 and 9
@@ -705,7 +736,7 @@ mod tests {
     #[test]
     fn the_cache_is_bounded() {
         let scene = Scene::new(&SceneConfig::default(), 3).unwrap();
-        let mut p = TexturePyramid::new(64);
+        let mut p = TexturePyramid::new(&scene, 64);
         for f in 0..4 {
             p.begin_frame([f as f64 * 100.0, 0.0]);
             let r = p.tile_rect(6, -1.0, 1.0, -1.0, 1.0);
