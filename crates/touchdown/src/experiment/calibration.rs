@@ -140,6 +140,9 @@ pub struct CalibrationSummary {
     /// used, as a calibration-quality check in pixels: max over corners of
     /// |project_calibrated − project_true| at the true board poses.
     pub max_model_error_px: f64,
+    /// The 5-coefficient fit folded over inside the image and was repeated with k3 = 0
+    /// (OpenCV's CALIB_FIX_K3).
+    pub k3_fixed: bool,
 }
 
 /// What the calibration produced.
@@ -283,8 +286,25 @@ pub fn run(cfg: &SimLandConfig, opts: &CalibrationFlightOptions) -> Result<Calib
     if views.len() < 4 {
         bail!("only {} of {} calibration images show the whole board; need at least 4", views.len(), n);
     }
-    let cal = calibrate(&views, &obj, (camera.model().width, camera.model().height), &CalibrationOptions::default())
-        .context("calibration")?;
+    let size = (camera.model().width, camera.model().height);
+    let mut cal = calibrate(&views, &obj, size, &CalibrationOptions::default()).context("calibration")?;
+    // The board seen from the spiral never reaches the image corners of the 95° lens, so the
+    // 6th-order term k3 is unconstrained there: a fit can make the lens model fold over in the
+    // corners (no unique ray per pixel; seen with 30 images, seed 1), which no estimator can use.
+    // Then the fit is repeated with k3 = 0 (OpenCV's CALIB_FIX_K3, the usual choice for
+    // non-fisheye lenses), and the summary says so.
+    let folds = |m: &CameraModel| {
+        let cfg = SimCameraConfig { intrinsics: Some(believed_intrinsics(m)), ..camera.config().clone() };
+        SimCamera::new(&cfg).is_err()
+    };
+    let k3_fixed = folds(&cal.camera);
+    if k3_fixed {
+        cal = calibrate(&views, &obj, size, &CalibrationOptions { fix_k3: true, ..CalibrationOptions::default() })
+            .context("calibration with k3 fixed")?;
+        if folds(&cal.camera) {
+            bail!("the calibrated lens model folds over inside the image even with k3 fixed: {:?}", cal.camera.dist);
+        }
+    }
     let cam = cal.camera;
     // model error: the calibrated camera against the true one on the true board corners seen
     let mut max_err: f64 = 0.0;
@@ -308,6 +328,7 @@ pub fn run(cfg: &SimLandConfig, opts: &CalibrationFlightOptions) -> Result<Calib
         views_used: views.len(),
         corner_rms_px: if corner_n > 0 { (corner_sq / corner_n as f64).sqrt() } else { f64::NAN },
         max_model_error_px: max_err,
+        k3_fixed,
     };
     Ok(CalibrationResult { summary, camera: cam, sample_images, captures, prism_ne_m: [pn, pe] })
 }

@@ -300,6 +300,8 @@ pub struct Claim {
     pub holds: Option<bool>,
     /// The numbers behind the verdict.
     pub evidence: String,
+    /// Why it holds or fails here, from the numbers (the cause in our simulator).
+    pub why: String,
 }
 
 fn group<'a>(l: &'a LandingSummary, mode: &str, descent: &str) -> Option<&'a GroupSummary> {
@@ -325,11 +327,31 @@ pub fn claims(s: &Summary) -> Vec<Claim> {
             .collect();
         let holds = ratios.iter().all(|r| r.is_some_and(|r| r >= SIGMA_RATIO_FOR_CLAIM));
         let text = ratios.iter().zip(["N", "E", "D"]).map(|(r, a)| format!("{a} ×{}", opt(*r, 3))).collect::<Vec<_>>().join(", ");
-        (holds, format!("σ_raw / σ_median-corrected: {text} (paper: N ×4.6, E ×4.0, D ×10); threshold ×{SIGMA_RATIO_FOR_CLAIM} on every axis"))
+        let f = &e.fitted;
+        let systematic = format!(
+            "systematic error found: α_r = {}, β_r = {} m, r² = {} (paper 0.94), β_θ = {}° (median), β_D = {} m (median)",
+            num(f.alpha_r, 3),
+            num(f.beta_r, 3),
+            num(f.r2, 3),
+            opt(f.beta_theta_deg.median, 3),
+            opt(f.beta_d_m.median, 3)
+        );
+        // r² < 0.5: the radial line explains less than half of the radial error's variance
+        let why = if f.r2 < 0.5 {
+            format!(
+                "{systematic}. The pooled σ is the random error of the estimate (navigation noise and the GPS \
+                 random walk, pose noise), which a bias correction cannot remove; the correction can only shrink the \
+                 position-dependent bias, and there is almost none to shrink in these conditions"
+            )
+        } else {
+            format!("{systematic}: a position-dependent bias is present for the correction to remove")
+        };
+        (holds, format!("σ_raw / σ_median-corrected: {text} (paper: N ×4.6, E ×4.0, D ×10); threshold ×{SIGMA_RATIO_FOR_CLAIM} on every axis"), why)
     });
     out.push(Claim {
         claim: "the correction shrinks σ by about an order of magnitude",
         holds: c1.as_ref().map(|c| c.0),
+        why: c1.as_ref().map(|c| c.2.clone()).unwrap_or_default(),
         evidence: c1.map(|c| c.1).unwrap_or_else(|| "no error-model data".into()),
     });
     // 2. exponential beats linear on distance and time
@@ -352,14 +374,41 @@ pub fn claims(s: &Summary) -> Vec<Claim> {
                 }
             }
         }
+        // paired per-flight differences (flight k has the same seed in every group)
+        let mut dt = Vec::new();
+        for m in ["without", "bias", "mean&bias", "median&bias"] {
+            if let (Some(e), Some(li)) = (group(l, m, "exp"), group(l, m, "linear")) {
+                for (a, b) in e.flights.iter().zip(&li.flights) {
+                    if let (Some(a), Some(b)) = (a.time_s, b.time_s) {
+                        dt.push(a - b);
+                    }
+                }
+            }
+        }
+        let why = if dt.is_empty() {
+            "no paired flights".to_string()
+        } else {
+            let lo = dt.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = dt.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            format!(
+                "paired flights (same seed), time exp − linear over {} pairs: {} … {} s. Eq. 20 descends by a \
+                 fraction of the height each second (fast high up), Eq. 17 at a constant 0.7 m/s; the autopilot's \
+                 speed limits (MPC_Z_V_AUTO_DN) and the hand-over height h0 bound both",
+                dt.len(),
+                num(lo, 3),
+                num(hi, 3)
+            )
+        };
         (
             total > 0 && wins == total,
             format!("exp < linear in {wins} of {total} comparisons of means ({})", parts.join("; ")),
+            why,
         )
     });
     out.push(Claim {
         claim: "exponential descent beats linear on distance and time",
         holds: c2.as_ref().map(|c| c.0),
+        why: c2.as_ref().map(|c| c.2.clone()).unwrap_or_default(),
         evidence: c2.map(|c| c.1).unwrap_or_else(|| "no landing data".into()),
     });
     // 3. bias + filter is best (lowest mean landing RMSE among the vision groups)
@@ -377,6 +426,28 @@ pub fn claims(s: &Summary) -> Vec<Claim> {
             .map(|g| format!("{} {} {}", g.mode, g.descent, opt(g.mean.rmse_m, 3)))
             .collect::<Vec<_>>()
             .join("; ");
+        // the spread of landing RMSE between flights of a group, against the spread of group means
+        let means: Vec<f64> = l.groups.iter().filter(|g| g.mode != "gps").filter_map(|g| g.mean.rmse_m).collect();
+        let range = means.iter().copied().fold(f64::NEG_INFINITY, f64::max) - best.1;
+        let within: Vec<f64> = l
+            .groups
+            .iter()
+            .filter(|g| g.mode != "gps")
+            .flat_map(|g| {
+                let v: Vec<f64> = g.flights.iter().filter_map(|f| f.landing_rmse_m).collect();
+                let m = super::stats::mean(&v);
+                v.into_iter().map(move |x| x - m)
+            })
+            .collect();
+        let sd = super::stats::rms(&within);
+        let n = l.flights_per_group;
+        let why = format!(
+            "group means span {} m; the flight-to-flight spread within groups is {} m (RMS), so with {n} flight(s) \
+             per group a difference between groups below ≈ {} m (2σ/√n) is not resolved",
+            num(range, 3),
+            num(sd, 3),
+            num(2.0 * sd / (n.max(1) as f64).sqrt(), 3)
+        );
         Some((
             filtered,
             format!(
@@ -385,11 +456,13 @@ pub fn claims(s: &Summary) -> Vec<Claim> {
                 best.0.descent,
                 num(best.1, 3)
             ),
+            why,
         ))
     });
     out.push(Claim {
         claim: "bias correction + filter lands most accurately",
         holds: c3.as_ref().map(|c| c.0),
+        why: c3.as_ref().map(|c| c.2.clone()).unwrap_or_default(),
         evidence: c3.map(|c| c.1).unwrap_or_else(|| "no landed flights".into()),
     });
     out
@@ -397,14 +470,14 @@ pub fn claims(s: &Summary) -> Vec<Claim> {
 
 /// The claims section.
 pub fn claims_md(s: &Summary) -> String {
-    let mut t = Table::new(["the paper's claim", "in our simulator", "numbers"]);
+    let mut t = Table::new(["the paper's claim", "in our simulator", "numbers", "why"]);
     for c in claims(s) {
         let v = match c.holds {
             Some(true) => "holds",
             Some(false) => "does not hold",
             None => "undecided",
         };
-        t.row([c.claim.to_string(), v.to_string(), c.evidence]);
+        t.row([c.claim.to_string(), v.to_string(), c.evidence, c.why]);
     }
     format!(
         "## The paper's claims, checked\n\nDecided from the numbers above by `experiment::report::claims` (not written by hand).\n\n{}\n",
