@@ -51,14 +51,18 @@ pub fn otsu(hist: &[u32; 256]) -> u8 {
 }
 
 /// Cells of a candidate: `cells[r * n + c]` is 1 for white, for the full `n × n` grid with
-/// `n = marker_size + 2·border_bits`. `samples` is scratch. Returns `false` when a sample falls
-/// outside the image or the homography is degenerate.
+/// `n = marker_size + 2·border_bits`; `margins[r * n + c]` is how clearly: the cell's mean
+/// sample minus the midpoint of the two Otsu class means, over their difference (±0.5 for a
+/// cell at its class's level, near 0 for a cell between black and white; 0 for a uniform
+/// candidate). `samples` is scratch. Returns `false` when a sample falls outside the image or
+/// the homography is degenerate.
 pub fn extract_cells(
     img: &GrayImage,
     corners: &[[f64; 2]; 4],
     p: &BitParams,
     samples: &mut Vec<u8>,
     cells: &mut Vec<u8>,
+    margins: &mut Vec<f32>,
 ) -> bool {
     let n = p.marker_size + 2 * p.border_bits;
     let ppc = p.pixels_per_cell.max(1);
@@ -81,6 +85,8 @@ pub fn extract_cells(
     }
     cells.clear();
     cells.resize(n * n, 0);
+    margins.clear();
+    margins.resize(n * n, 0.0);
     // contrast of the inner region (half a cell removed at each side, as OpenCV)
     let m = ppc / 2;
     let (mut sum, mut sum2, mut cnt) = (0.0f64, 0.0f64, 0.0f64);
@@ -104,19 +110,39 @@ pub fn extract_cells(
         hist[v as usize] += 1;
     }
     let t = otsu(&hist);
+    // class means below/above the threshold, for the cells' margins
+    let (mut n_lo, mut s_lo, mut n_hi, mut s_hi) = (0u64, 0u64, 0u64, 0u64);
+    for (v, &count) in hist.iter().enumerate() {
+        if v <= t as usize {
+            n_lo += count as u64;
+            s_lo += v as u64 * count as u64;
+        } else {
+            n_hi += count as u64;
+            s_hi += v as u64 * count as u64;
+        }
+    }
+    let (mean_lo, mean_hi) = (s_lo as f64 / n_lo.max(1) as f64, s_hi as f64 / n_hi.max(1) as f64);
+    let contrast = if n_lo > 0 && n_hi > 0 { mean_hi - mean_lo } else { 0.0 };
+    let mid = 0.5 * (mean_lo + mean_hi);
     let margin = ((ppc as f64) * p.ignored_margin_per_cell) as usize;
     let per_side = ppc.saturating_sub(2 * margin).max(1);
     let lo = margin.min(ppc - 1);
     for r in 0..n {
         for c in 0..n {
-            let mut white = 0usize;
+            let (mut white, mut sum) = (0usize, 0u32);
             for yy in 0..per_side {
                 let row = (r * ppc + lo + yy) * s;
                 for xx in 0..per_side {
-                    white += (samples[row + c * ppc + lo + xx] > t) as usize;
+                    let v = samples[row + c * ppc + lo + xx];
+                    white += (v > t) as usize;
+                    sum += v as u32;
                 }
             }
             cells[r * n + c] = (white * 2 > per_side * per_side) as u8;
+            if contrast > 0.0 {
+                let mean = sum as f64 / (per_side * per_side) as f64;
+                margins[r * n + c] = ((mean - mid) / contrast) as f32;
+            }
         }
     }
     true
@@ -186,11 +212,15 @@ mod tests {
             ignored_margin_per_cell: 0.13,
             min_otsu_std_dev: 5.0,
         };
-        let (mut s, mut cells) = (Vec::new(), Vec::new());
-        assert!(extract_cells(&img, &corners, &p, &mut s, &mut cells));
+        let (mut s, mut cells, mut margins) = (Vec::new(), Vec::new(), Vec::new());
+        assert!(extract_cells(&img, &corners, &p, &mut s, &mut cells, &mut margins));
         for r in 0..n {
             for c in 0..n {
                 assert_eq!(cells[r * n + c], truth(r, c) as u8, "cell {r},{c}");
+                // clean two-level image: every cell sits at its class mean, ±½ of the contrast
+                // from the midpoint (f32 rounding only)
+                let want = if truth(r, c) { 0.5 } else { -0.5 };
+                assert!((margins[r * n + c] - want).abs() < 1e-6, "margin {r},{c}: {}", margins[r * n + c]);
             }
         }
         assert_eq!(border_errors(&cells, n, 1), 0);

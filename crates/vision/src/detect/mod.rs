@@ -105,6 +105,11 @@ pub struct DetectorParams {
     pub min_otsu_std_dev: f64,
     /// Fraction of the dictionary's `max_correction_bits` that may be corrected. Default 0.6.
     pub error_correction_rate: f64,
+    /// Soft-decision limit on corrected bits (ours, not OpenCV's): a cell may be corrected only
+    /// when its mean intensity is within this fraction of the marker's contrast (difference of
+    /// the Otsu class means) from the Otsu threshold. A cell at its class's level is ≈ 0.5 away.
+    /// Default 0.35; 0.5 or more accepts every correction (OpenCV's behaviour).
+    pub max_corrected_cell_margin: f64,
     /// Corner refinement. Default [`CornerRefinement::Edges`] (OpenCV's default is none).
     pub corner_refinement: CornerRefinement,
     /// Tunables of the edge refinement.
@@ -136,6 +141,7 @@ impl Default for DetectorParams {
             max_erroneous_bits_in_border_rate: 0.35,
             min_otsu_std_dev: 5.0,
             error_correction_rate: 0.6,
+            max_corrected_cell_margin: MARGIN_DEFAULT,
             corner_refinement: CornerRefinement::Edges,
             refine: RefineParams::default(),
             report_rejected: false,
@@ -217,6 +223,9 @@ impl DetectorParams {
         if !(self.min_otsu_std_dev.is_finite() && self.min_otsu_std_dev >= 0.0) {
             return bad("min_otsu_std_dev", "must be finite and ≥ 0");
         }
+        if !(self.max_corrected_cell_margin >= 0.0) {
+            return bad("max_corrected_cell_margin", "must be ≥ 0");
+        }
         if !(0.0..=1.0).contains(&self.error_correction_rate) {
             return bad("error_correction_rate", "must be in [0, 1]");
         }
@@ -271,6 +280,11 @@ struct Candidate {
     perimeter_px: f64,
 }
 
+/// Default of [`DetectorParams::max_corrected_cell_margin`]. Measured on bench/aruco: 0.35
+/// removes the scene false positive (a random-bit distractor within 1 bit of a 5X5_1000 code)
+/// for 2 of 263 markers of 20–40 px (recall still above OpenCV's); 0.25 costs 6 + 7 markers.
+const MARGIN_DEFAULT: f64 = 0.35;
+
 /// Largest cell (px) for which an unknown code is decoded again on refined corners: integer
 /// contour corners are off by up to a pixel, which only misplaces the bit samples of small
 /// cells. Measured on bench/aruco: the same recall as retrying every size (cells up to 6 px,
@@ -309,6 +323,7 @@ pub struct ArucoDetector<'d> {
     failed: Vec<[[f64; 2]; 4]>,
     samples: Vec<u8>,
     cells: Vec<u8>,
+    margins: Vec<f32>,
     edge_pts: Vec<[f64; 2]>,
     markers: Vec<DetectedMarker>,
     rejected: Vec<RejectedCandidate>,
@@ -329,6 +344,7 @@ impl<'d> ArucoDetector<'d> {
             failed: Vec::new(),
             samples: Vec::new(),
             cells: Vec::new(),
+            margins: Vec::new(),
             edge_pts: Vec::new(),
             markers: Vec::new(),
             rejected: Vec::new(),
@@ -363,6 +379,7 @@ impl<'d> ArucoDetector<'d> {
             + self.failed.capacity() * size_of::<[[f64; 2]; 4]>()
             + self.samples.capacity()
             + self.cells.capacity()
+            + self.margins.capacity() * size_of::<f32>()
             + self.edge_pts.capacity() * size_of::<[f64; 2]>()
             + self.markers.capacity() * size_of::<DetectedMarker>()
             + self.rejected.capacity() * size_of::<RejectedCandidate>()
@@ -379,7 +396,7 @@ impl<'d> ArucoDetector<'d> {
         max_border_errors: usize,
         max_hamming: u32,
     ) -> Option<Rejection> {
-        if !bits::extract_cells(img, corners, bp, &mut self.samples, &mut self.cells) {
+        if !bits::extract_cells(img, corners, bp, &mut self.samples, &mut self.cells, &mut self.margins) {
             return Some(Rejection::Sampling);
         }
         let errors = bits::border_errors(&self.cells, grid, bp.border_bits);
@@ -388,6 +405,25 @@ impl<'d> ArucoDetector<'d> {
         }
         let code = bits::inner_code(&self.cells, bp.marker_size, bp.border_bits);
         let Some(m) = self.dict.identify(code, max_hamming) else { return Some(Rejection::UnknownCode) };
+        if m.hamming > 0 && self.params.max_corrected_cell_margin < 0.5 {
+            // soft decision: a corrected cell must be genuinely ambiguous (blur, noise,
+            // perspective leave it between black and white); a clear cell of the other colour
+            // means the pattern is another one, not this marker with an error
+            let stored = self.dict.rotated_code(m.id, m.rotation).unwrap_or(code);
+            let (ms, bb) = (bp.marker_size, bp.border_bits);
+            let nbits = ms * ms;
+            let mut diff = stored ^ code;
+            while diff != 0 {
+                let bit = diff.trailing_zeros() as usize;
+                diff &= diff - 1;
+                let k = nbits - 1 - bit; // row-major cell index, MSB first
+                let cell = (k / ms + bb) * grid + k % ms + bb;
+                let margin = self.margins.get(cell).copied().unwrap_or(1.0).abs() as f64;
+                if margin > self.params.max_corrected_cell_margin {
+                    return Some(Rejection::UnknownCode);
+                }
+            }
+        }
         let r = m.rotation as usize % 4;
         let corners_px = std::array::from_fn(|i| corners[(i + 4 - r) % 4]);
         self.markers.push(DetectedMarker { id: m.id, corners_px, hamming: m.hamming, refined: false });

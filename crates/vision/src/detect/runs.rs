@@ -12,6 +12,8 @@
 //! border of its dark border (OpenCV also finds holes, e.g. of the quiet zone, whose quads fail
 //! the border check).
 
+use std::ops::Range;
+
 /// One run of foreground pixels `[x0, x1)` on row `y` of the padded image.
 #[derive(Copy, Clone, Debug, Default)]
 struct Run {
@@ -66,17 +68,6 @@ impl Components {
             + self.stats.capacity() * size_of::<ComponentStats>()
     }
 
-    fn find(parent: &mut [u32], mut i: u32) -> u32 {
-        // path halving
-        while parent[i as usize] != i {
-            let p = parent[i as usize];
-            let gp = parent[p as usize];
-            parent[i as usize] = gp;
-            i = gp;
-        }
-        i
-    }
-
     /// Labels the components of `bin` (`pw × ph` bytes, 0 background, non-zero foreground,
     /// zero frame of one pixel; the layout of [`super::threshold::threshold_streaming`]).
     pub fn label(&mut self, bin: &[u8], pw: usize, ph: usize) {
@@ -97,36 +88,15 @@ impl Components {
                 self.parent.push(i as u32);
                 self.links.push(0);
             }
-            // merge with the touching runs of the row above (8-connectivity: pixel ranges
-            // [a0, a1) and [b0, b1) touch when a0 <= b1 and b0 <= a1)
-            let (mut j, mut i) = (prev_row.start, cur_row.start);
-            while i < cur_row.end && j < prev_row.end {
-                let (a, b) = (self.runs[j], self.runs[i]);
-                if a.x0 <= b.x1 && b.x0 <= a.x1 {
-                    self.links[i] += 1;
-                    let ra = Self::find(&mut self.parent, j as u32);
-                    let rb = Self::find(&mut self.parent, i as u32);
-                    // the smaller index (earlier in raster order) stays the root
-                    if ra < rb {
-                        self.parent[rb as usize] = ra;
-                    } else if rb < ra {
-                        self.parent[ra as usize] = rb;
-                    }
-                }
-                // advance whichever run ends first
-                if a.x1 < b.x1 {
-                    j += 1;
-                } else {
-                    i += 1;
-                }
-            }
+            merge_rows(&self.runs, &mut self.parent, &mut self.links, prev_row.clone(), cur_row.clone());
             prev_row = cur_row;
         }
         let none =
             ComponentStats { x_min: u32::MAX, x_max: 0, y_min: u32::MAX, y_max: 0, pixels: 0, runs: 0, links: 0 };
         self.stats.resize(self.runs.len(), none);
         for i in 0..self.runs.len() {
-            let r = Self::find(&mut self.parent, i as u32) as usize;
+            // roots precede their members, so parent[parent[i]] is already final
+            let r = self.parent[self.parent[i] as usize] as usize;
             self.parent[i] = r as u32;
             let run = self.runs[i];
             let s = &mut self.stats[r];
@@ -147,6 +117,50 @@ impl Components {
             let r = self.runs[i];
             (r.y as usize * pw + r.x0 as usize, self.stats[i])
         })
+    }
+}
+
+/// Root of `i`, halving the path on the way.
+#[inline]
+fn find_root(parent: &mut [u32], mut i: u32) -> u32 {
+    loop {
+        let p = parent[i as usize];
+        if p == i {
+            return i;
+        }
+        let gp = parent[p as usize];
+        parent[i as usize] = gp;
+        if gp == p {
+            return p;
+        }
+        i = gp;
+    }
+}
+
+/// Unites the runs of row `cur` with the touching runs of the row above, `prev` (8-connectivity:
+/// pixel ranges [a0, a1) and [b0, b1) touch when a0 ≤ b1 and b0 ≤ a1), counting the touching
+/// pairs in `links`. The smaller index (earlier in raster order) stays the root.
+fn merge_rows(runs: &[Run], parent: &mut [u32], links: &mut [u32], prev: Range<usize>, cur: Range<usize>) {
+    let (above, here) = (&runs[prev.clone()], &runs[cur.clone()]);
+    let (mut j, mut i) = (0usize, 0usize);
+    while let (Some(a), Some(b)) = (above.get(j), here.get(i)) {
+        if a.x0 <= b.x1 && b.x0 <= a.x1 {
+            let (ja, ib) = ((prev.start + j) as u32, (cur.start + i) as u32);
+            links[ib as usize] += 1;
+            let ra = find_root(parent, ja);
+            let rb = find_root(parent, ib);
+            if ra < rb {
+                parent[rb as usize] = ra;
+            } else if rb < ra {
+                parent[ra as usize] = rb;
+            }
+        }
+        // advance whichever run ends first
+        if a.x1 < b.x1 {
+            j += 1;
+        } else {
+            i += 1;
+        }
     }
 }
 
