@@ -730,12 +730,6 @@ impl GroundPlane {
             Some(Some([x0, x1, y0, y1])) => x >= x0 && x <= x1 && y >= y0 && y <= y1,
         }
     }
-
-    /// True when a ground box (relative, m) meets a decal's box.
-    #[inline]
-    fn meets_decal(&self, n0: f32, n1: f32, e0: f32, e1: f32) -> bool {
-        self.decal_boxes.iter().any(|b| n1 >= b[0] && n0 <= b[1] && e1 >= b[2] && e0 <= b[3])
-    }
 }
 
 /// Rows of pixels shaded together; inside a band, pixels go in blocks of
@@ -754,6 +748,10 @@ struct BandScratch {
     corners: Vec<RayRow>,
     centers: Vec<RayRow>,
     prism: Vec<Vec<bool>>,
+    /// Per pixel of the row being shaded: the footprint box `[n0, n1, e0, e1]` of its corners,
+    /// and its class (see [`classify_row`]).
+    boxes: Vec<[Vec<f32>; 4]>,
+    class: Vec<Vec<u8>>,
 }
 
 impl BandScratch {
@@ -763,6 +761,58 @@ impl BandScratch {
             corners: (0..=BAND_ROWS).map(|_| v(w + 1)).collect(),
             centers: (0..BAND_ROWS).map(|_| v(w)).collect(),
             prism: (0..BAND_ROWS).map(|_| vec![false; w + 1]).collect(),
+            boxes: (0..BAND_ROWS).map(|_| [vec![0.0; w], vec![0.0; w], vec![0.0; w], vec![0.0; w]]).collect(),
+            class: (0..BAND_ROWS).map(|_| vec![0; w]).collect(),
+        }
+    }
+}
+
+/// Pixel class: needs the exact path.
+const CLASS_EXACT: u8 = 0;
+/// Pixel class: plain ground (texture only).
+const CLASS_PLAIN: u8 = 1;
+/// Pixel class: sky at every corner.
+const CLASS_SKY: u8 = 2;
+
+/// Classifies a row of pixels from its projected corner rows `top`, `bot` and centre row `mid`
+/// (straight-line code over the row, so that it vectorises): the corners' footprint boxes, and
+/// whether the pixel is plain ground (all corners and the centre clearly on the ground, the box
+/// clear of every decal box), sky (every corner clearly above the horizon) or needs the exact
+/// path. The prism and the reference mode are applied by the caller.
+fn classify_row(
+    plane: &GroundPlane,
+    top: &RayRow,
+    bot: &RayRow,
+    mid: &RayRow,
+    boxes: &mut [Vec<f32>; 4],
+    class: &mut [u8],
+) {
+    let [tn, te, tz] = top;
+    let [bn, be, bz] = bot;
+    let mz = &mid[2];
+    let w = class.len();
+    let [b0, b1, b2, b3] = boxes;
+    for i in 0..w.min(tn.len().saturating_sub(1)).min(bn.len().saturating_sub(1)).min(mz.len()) {
+        let zmin = tz[i].min(tz[i + 1]).min(bz[i]).min(bz[i + 1]).min(mz[i]);
+        let zmax = tz[i].max(tz[i + 1]).max(bz[i]).max(bz[i + 1]);
+        b0[i] = tn[i].min(tn[i + 1]).min(bn[i]).min(bn[i + 1]);
+        b1[i] = tn[i].max(tn[i + 1]).max(bn[i]).max(bn[i + 1]);
+        b2[i] = te[i].min(te[i + 1]).min(be[i]).min(be[i + 1]);
+        b3[i] = te[i].max(te[i + 1]).max(be[i]).max(be[i + 1]);
+        class[i] = if zmin > DZ_EPS {
+            CLASS_PLAIN
+        } else if zmax < -DZ_EPS {
+            CLASS_SKY
+        } else {
+            CLASS_EXACT
+        };
+    }
+    for d in &plane.decal_boxes {
+        for i in 0..w.min(b0.len()).min(b1.len()).min(b2.len()).min(b3.len()) {
+            let meets = b1[i] >= d[0] && b0[i] <= d[1] && b3[i] >= d[2] && b2[i] <= d[3];
+            if meets && class[i] == CLASS_PLAIN {
+                class[i] = CLASS_EXACT;
+            }
         }
     }
 }
@@ -829,6 +879,9 @@ impl<'a> RowContext<'a> {
                 }
             }
         }
+        for r in 0..rows {
+            classify_row(self.plane, &s.corners[r], &s.corners[r + 1], &s.centers[r], &mut s.boxes[r], &mut s.class[r]);
+        }
         // plain-ground pixels of a block row: (column, n, e, fp), then their fetched texels
         let mut plain = [(0usize, 0.0f32, 0.0f32, 0.0f32); BLOCK_COLS];
         let mut fetched = [pyramid::Fetched::default(); BLOCK_COLS];
@@ -839,16 +892,20 @@ impl<'a> RowContext<'a> {
                 let mask = &s.prism[r];
                 let row = &mut band[r * w..(r + 1) * w];
                 let mut np = 0;
+                let [b0, b1, b2, b3] = &s.boxes[r];
+                let classes = &s.class[r];
                 for i in c0..c1 {
                     let in_prism = prism && (mask[i] || mask[i + 1]);
-                    match self.pixel(j0 + r, i, [top, bot, mid], in_prism, &mut cursor, missed) {
-                        Pixel::Value(v) => row[i] = v,
-                        Pixel::Plain(n, e, fp) => {
+                    let class = if self.plane.exact_only || in_prism { CLASS_EXACT } else { classes[i] };
+                    match class {
+                        CLASS_PLAIN => {
                             if let Some(p) = plain.get_mut(np) {
-                                *p = (i, n, e, fp);
+                                *p = (i, mid[0][i], mid[1][i], (b1[i] - b0[i]).max(b3[i] - b2[i]));
                                 np += 1;
                             }
                         }
+                        CLASS_SKY => row[i] = self.geo.scene.sky_radiance(),
+                        _ => row[i] = self.shade_exact(j0 + r, i, [top, bot, mid], &mut cursor, missed),
                     }
                 }
                 if !self.textured {
@@ -865,38 +922,6 @@ impl<'a> RowContext<'a> {
                 }
             }
         }
-    }
-
-    /// Shades pixel `(i, j)` from its projected corner rows and centre row.
-    #[inline]
-    fn pixel(
-        &self,
-        j: usize,
-        i: usize,
-        rows: [&RayRow; 3],
-        in_prism: bool,
-        cursor: &mut TileCursor<'a>,
-        missed: &mut Vec<TileKey>,
-    ) -> Pixel {
-        let [[tn, te, tz], [bn, be, bz], [mn, me, mz]] = rows;
-        if !self.plane.exact_only && !in_prism {
-            let zmin = tz[i].min(tz[i + 1]).min(bz[i]).min(bz[i + 1]).min(mz[i]);
-            if zmin > DZ_EPS {
-                let n0 = tn[i].min(tn[i + 1]).min(bn[i]).min(bn[i + 1]);
-                let n1 = tn[i].max(tn[i + 1]).max(bn[i]).max(bn[i + 1]);
-                let e0 = te[i].min(te[i + 1]).min(be[i]).min(be[i + 1]);
-                let e1 = te[i].max(te[i + 1]).max(be[i]).max(be[i + 1]);
-                if !self.plane.meets_decal(n0, n1, e0, e1) {
-                    return Pixel::Plain(mn[i], me[i], (n1 - n0).max(e1 - e0));
-                }
-            } else {
-                let zmax = tz[i].max(tz[i + 1]).max(bz[i]).max(bz[i + 1]);
-                if zmax < -DZ_EPS {
-                    return Pixel::Value(self.geo.scene.sky_radiance());
-                }
-            }
-        }
-        Pixel::Value(self.shade_exact(j, i, rows, cursor, missed))
     }
 
     /// The exact path of a pixel: its corners traced in f64, one sample where they show one
@@ -941,13 +966,6 @@ impl<'a> RowContext<'a> {
             }
         }
     }
-}
-
-/// A pixel of the band pass: its value, or plain ground to be textured at the centre `(n, e)`
-/// (relative to the camera's ground point, m) with footprint `fp` (m).
-enum Pixel {
-    Value(f32),
-    Plain(f32, f32, f32),
 }
 
 /// How a pixel whose corners were traced is shaded.
