@@ -63,6 +63,10 @@ pub struct Args {
     /// Also draw the rejected candidates in the annotated images.
     #[arg(long)]
     pub show_rejected: bool,
+    /// Detect N times per image (benchmarks: elapsed_ms is the fastest run, and the process's
+    /// CPU time grows by N detections per image). Results are identical every time.
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub repeat: u32,
     /// Images to process (PNG or JPEG; any bit depth, converted to grey as OpenCV does).
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
@@ -123,6 +127,23 @@ fn load_pose_setup(args: &Args) -> Result<Option<PoseSetup>> {
 
 /// Detection + (optional) pose of one decoded image; returns the JSON record.
 fn process(
+    det: &mut ArucoDetector<'_>,
+    pose: Option<&PoseSetup>,
+    path: &Path,
+    img: &touchdown_core::image::GrayImage,
+    repeat: u32,
+) -> Result<(ImageJson, Vec<DetectedMarker>)> {
+    let mut best: Option<(ImageJson, Vec<DetectedMarker>)> = None;
+    for _ in 0..repeat.max(1) {
+        let run = process_once(det, pose, path, img)?;
+        if best.as_ref().is_none_or(|b| run.0.elapsed_ms < b.0.elapsed_ms) {
+            best = Some(run);
+        }
+    }
+    best.context("no detection run")
+}
+
+fn process_once(
     det: &mut ArucoDetector<'_>,
     pose: Option<&PoseSetup>,
     path: &Path,
@@ -240,7 +261,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         bar.inc(1);
         let result = (|| -> Result<()> {
             let img = crate::io::load_gray(path)?;
-            let (rec, _) = process(&mut det, pose.as_ref(), path, &img)?;
+            let (rec, _) = process(&mut det, pose.as_ref(), path, &img, args.repeat)?;
             use std::io::Write;
             let mut out = stdout.lock();
             if args.json {

@@ -524,7 +524,8 @@ impl<'d> ArucoDetector<'d> {
             // a quad whose border is right but whose code is unknown: the integer contour corners
             // may be too far off for the bits of a small or skewed marker; retry on refined corners
             let cell_px = cand.perimeter_px / 4.0 / grid as f64;
-            if reason == Some(Rejection::UnknownCode) && refine_on && cell_px < RETRY_MAX_CELL_PX {
+            // (also without corner refinement: the refined corners serve the decoding only)
+            if reason == Some(Rejection::UnknownCode) && cell_px < RETRY_MAX_CELL_PX {
                 if let Some(c) = refine::refine_corners(img, &cand.corners, cell_px, &refine_params, &mut self.edge_pts)
                 {
                     reason = self.decode(img, &c, &bp, grid, max_border_errors, max_hamming);

@@ -36,6 +36,9 @@ impl Default for RefineParams {
     }
 }
 
+const SAMPLES_PER_PX: f64 = 2.0;
+const MAX_SAMPLES: usize = 48;
+
 /// A line `n · p = d` with unit normal `n`.
 #[derive(Copy, Clone, Debug)]
 struct Line {
@@ -149,7 +152,7 @@ pub fn refine_corners(
             // stay clear of the corners, where the adjacent side's edge bends the profile
             let margin = (a + 1.0).max(0.5 * cell_px).min(0.25 * len);
             let usable = len - 2.0 * margin;
-            let count = (usable.round() as usize).clamp(4, 48);
+            let count = ((usable * SAMPLES_PER_PX).round() as usize).clamp(4, MAX_SAMPLES);
             pts.clear();
             for k in 0..count {
                 let t = margin + usable * (k as f64 + 0.5) / count as f64;
@@ -164,7 +167,7 @@ pub fn refine_corners(
             let mut l = fit_line(pts)?;
             // one pass of outlier rejection: keep points within 3 robust sigmas (at least 0.25 px,
             // the spread of edge points of a clean render)
-            let mut abs_res = [0.0f64; 48];
+            let mut abs_res = [0.0f64; MAX_SAMPLES];
             for (i, q) in pts.iter().enumerate() {
                 abs_res[i] = (l.n[0] * q[0] + l.n[1] * q[1] - l.d).abs();
             }
