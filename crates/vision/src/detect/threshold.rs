@@ -1,6 +1,7 @@
 //! Adaptive mean threshold (OpenCV `adaptiveThreshold(ADAPTIVE_THRESH_MEAN_C, THRESH_BINARY_INV)`)
-//! computed row by row from running column sums and a per-row prefix sum (the buffers stay in
-//! cache; a whole-image integral, the first version, cost as much again as the threshold).
+//! computed row by row from running 16-bit column sums (the buffers stay in cache; a whole-image
+//! integral, the first version, cost as much again as the threshold). Windows up to 11 px add
+//! the column sums directly in 16-bit lanes; larger ones take a per-row prefix sum.
 //!
 //! A pixel is foreground (dark, value 1) when `src ≤ round(mean) − C`, where `mean` is the mean
 //! of the `window × window` box around it. Near the image edges the box is clipped to the image
@@ -12,16 +13,20 @@ use touchdown_core::image::GrayImage;
 /// Row buffers of [`threshold_streaming`].
 #[derive(Default, Debug, Clone)]
 pub struct RowSums {
-    /// Vertical sums of the rows in the current window, per column.
-    col: Vec<u32>,
+    /// Vertical sums of the rows in the current window, per column (≤ 255 rows × 255 < 2¹⁶: the
+    /// window is validated ≤ 255).
+    col: Vec<u16>,
     /// Prefix sums of `col` along the row: `prefix[x]` is the sum of `col[..x]`.
     prefix: Vec<u32>,
+    /// Horizontal box sums, for the small-window path.
+    box16: Vec<u16>,
 }
 
 impl RowSums {
     /// Capacity of the buffers in bytes.
     pub fn capacity_bytes(&self) -> usize {
-        (self.col.capacity() + self.prefix.capacity()) * std::mem::size_of::<u32>()
+        self.prefix.capacity() * std::mem::size_of::<u32>()
+            + (self.col.capacity() + self.box16.capacity()) * std::mem::size_of::<u16>()
     }
 }
 
@@ -53,35 +58,42 @@ pub fn threshold_streaming(img: &GrayImage, window: usize, c: i32, sums: &mut Ro
     // column sums over rows [0, min(r, h)) before the first row's update adds row r
     for y in 0..r.min(h) {
         for (c, &v) in sums.col.iter_mut().zip(&data[y * w..(y + 1) * w]) {
-            *c += v as u32;
+            *c += v as u16;
         }
     }
     for y in 0..h {
         // window rows [y − r, y + r] ∩ [0, h): add row y + r, drop row y − r − 1
         if y + r < h {
             for (c, &v) in sums.col.iter_mut().zip(&data[(y + r) * w..(y + r + 1) * w]) {
-                *c += v as u32;
+                *c += v as u16;
             }
         }
         if y > r {
             let old = y - r - 1;
             for (c, &v) in sums.col.iter_mut().zip(&data[old * w..(old + 1) * w]) {
-                *c -= v as u32;
+                *c -= v as u16;
             }
         }
         let rows = ((y + r + 1).min(h) - y.saturating_sub(r)) as u32;
+        let row = &mut out[(y + 1) * pw..(y + 2) * pw];
+        row[0] = 0;
+        row[pw - 1] = 0;
+        let src = &data[y * w..(y + 1) * w];
+        // small windows: the interior in 16-bit lanes (8 per SSE2 register). Exact when
+        // 2·sum + area ≤ 511·area and 2·area·(v + c) ≤ 2·area·(255 + c) stay below 2¹⁶.
+        let area_row = rows * window as u32;
+        if window <= 11 && (0..=255).contains(&c) && area_row * 511.max(2 * (255 + c as u32)) < 1 << 16 {
+            small_window_row(src, &sums.col, window, c as u16, rows, &mut sums.box16, &mut row[1..=w]);
+            continue;
+        }
         let mut acc = 0u32;
         // wrapping: a difference of two prefixes is a box sum ≤ 255² · 255 < 2³², exact mod 2³²
         // even when a very wide row's total overflows
         for (p, &c) in sums.prefix[1..].iter_mut().zip(&sums.col) {
-            acc = acc.wrapping_add(c);
+            acc = acc.wrapping_add(c as u32);
             *p = acc;
         }
         let prefix = &sums.prefix;
-        let src = &data[y * w..(y + 1) * w];
-        let row = &mut out[(y + 1) * pw..(y + 2) * pw];
-        row[0] = 0;
-        row[pw - 1] = 0;
         let dst = &mut row[1..=w];
         // foreground iff round(sum / area) >= src + c, i.e. 2·sum + area >= 2·(src + c)·area
         let px = |dst: &mut [u8], x: usize, x0: usize, x1: usize| {
@@ -117,6 +129,63 @@ pub fn threshold_streaming(img: &GrayImage, window: usize, c: i32, sums: &mut Ro
     }
 }
 
+/// Interior pixels of one row for a window of `N` columns, one fused loop (the `N` column sums
+/// of each output are added in registers; LLVM vectorises it over 8 u16 lanes).
+#[inline]
+fn interior_fixed<const N: usize>(cols: &[u16], src: &[u8], c: u16, area: u16, dst: &mut [u8]) {
+    let area2 = 2 * area;
+    for (i, (d, &v)) in dst.iter_mut().zip(src).enumerate() {
+        let win = &cols[i..i + N];
+        let mut s = 0u16;
+        for &x in win {
+            s += x;
+        }
+        *d = (2 * s + area >= area2 * (v as u16 + c)) as u8;
+    }
+}
+
+/// One row of the threshold for a small window (see the caller for the 16-bit bound): box
+/// sums by adding `window` shifted copies of the column sums, then the comparison, all in u16;
+/// the `window / 2` pixels at each end (clipped box) directly from the column sums.
+fn small_window_row(src: &[u8], col16: &[u16], window: usize, c: u16, rows: u32, box16: &mut Vec<u16>, dst: &mut [u8]) {
+    let w = src.len();
+    let r = window / 2;
+    let n_int = w.saturating_sub(2 * r);
+    if n_int > 0 {
+        let area = (rows as usize * window) as u16;
+        let (cols, src_i, dst_i) = (&col16[..n_int + 2 * r], &src[r..r + n_int], &mut dst[r..r + n_int]);
+        match window {
+            3 => interior_fixed::<3>(cols, src_i, c, area, dst_i),
+            5 => interior_fixed::<5>(cols, src_i, c, area, dst_i),
+            7 => interior_fixed::<7>(cols, src_i, c, area, dst_i),
+            9 => interior_fixed::<9>(cols, src_i, c, area, dst_i),
+            _ => {
+                box16.clear();
+                box16.extend_from_slice(&col16[..n_int]);
+                for k in 1..window {
+                    for (b, &v) in box16.iter_mut().zip(&col16[k..k + n_int]) {
+                        *b += v;
+                    }
+                }
+                let area2 = 2 * area;
+                for ((d, &v), &s) in dst_i.iter_mut().zip(src_i).zip(box16.iter()) {
+                    *d = (2 * s + area >= area2 * (v as u16 + c)) as u8;
+                }
+            }
+        }
+    }
+    // foreground iff 2·sum + area >= 2·(src + c)·area, the box clipped to the row
+    let edge = |x: usize| {
+        let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+        let s: u32 = col16[x0..x1].iter().map(|&v| v as u32).sum();
+        let a = rows * (x1 - x0) as u32;
+        (2 * s as i64 + a as i64 >= 2 * (src[x] as i64 + c as i64) * a as i64) as u8
+    };
+    for x in (0..r.min(w)).chain((r + n_int).max(r.min(w))..w) {
+        dst[x] = edge(x);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -149,7 +218,7 @@ mod tests {
         for &(w, h) in &[(1usize, 1usize), (2, 7), (13, 5), (40, 31), (64, 64), (300, 20)] {
             let data: Vec<u8> = (0..w * h).map(|_| rng.below(256) as u8).collect();
             let img = GrayImage::from_vec(w, h, data).unwrap();
-            for window in [3usize, 7, 13, 23, 255] {
+            for window in [3usize, 5, 7, 9, 11, 13, 23, 255] {
                 // a reused, dirty output buffer: every byte is rewritten
                 let mut out = vec![9u8; (w + 2) * (h + 2)];
                 threshold_streaming(&img, window, 7, &mut sums, &mut out);
