@@ -550,10 +550,12 @@ impl Renderer {
                 // mean footprint of the cell's pixels, and a range around it for the variation
                 // of the footprint inside the cell
                 let extent = (bx[1] - bx[0]).max(bx[3] - bx[2]);
-                // (an affine map scales a pixel's box to the cell's: ±20 % covers the change of
-                // the footprint over 8 px except at grazing angles, whose misses fall back)
-                let l0 = pyramid::level_of(0.8 * extent / cell_w.max(cell_h));
-                let l1 = pyramid::level_of(1.25 * extent / cell_w.min(cell_h).max(1.0));
+                // (an affine map scales a pixel's box to the cell's; the footprint changes by a
+                // few per cent over 8 px: pixels of the cell that fall into a neighbouring level
+                // miss, take exact texels and get their tiles baked for the next frames — a
+                // wider margin would bake a second, four times denser level for most cells)
+                let l0 = pyramid::level_of(0.97 * extent / cell_w.max(cell_h));
+                let l1 = pyramid::level_of(1.03 * extent / cell_w.min(cell_h).max(1.0));
                 for l in l0..=l1 {
                     let r = self.pyramid.tile_rect(l, bx[0], bx[1], bx[2], bx[3]);
                     let same = rects.last().is_some_and(|q| {

@@ -54,8 +54,9 @@ const STRIDE: usize = TILE as usize + 1;
 const FP0_M: f64 = 1.0 / 16384.0;
 /// Texel spacing over the level's footprint.
 const TEXEL_PER_FP: f64 = 0.5;
-/// Default bound of the tile cache (tiles of 65 × 65 texels of 4 f32, ≈ 68 kB each: ≈ 70 MB).
-pub const DEFAULT_TILE_CAPACITY: usize = 1024;
+/// Default bound of the tile cache (tiles of 65 × 65 texels of 4 f32, ≈ 68 kB each: ≈ 140 MB;
+/// a frame at 20 m needs ≈ 500–600, a tilted one up to ≈ 1100).
+pub const DEFAULT_TILE_CAPACITY: usize = 2048;
 /// Texels along a side of a flag block.
 const BLOCK: i64 = 8;
 /// Table entry of a tile that is not baked.
