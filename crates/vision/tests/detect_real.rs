@@ -174,3 +174,55 @@ fn grid_board_corners_fit_the_board_plane_better_than_opencv_subpix() {
         assert!(r_ours < 0.8 * r_sub, "{file}: ours {r_ours:.3} px vs OpenCV SUBPIX {r_sub:.3} px");
     }
 }
+
+/// No systematic offset against OpenCV: a pixel-centre convention slip would shift every corner
+/// by ≈ ±0.5 px in x and y. Per photo, the differences ours − OpenCV SUBPIX are fitted (least
+/// squares) as a common shift (tx, ty) plus a shift b along each corner's outward direction (unit
+/// vector from the marker centre): the shift is a few hundredths of a pixel (0.14 px in y on one
+/// JPEG), and ours lie
+/// b ≈ 0.25–0.35 px further out, which is OpenCV SUBPIX's own inward bias against exact ground
+/// truth (−0.22 px median on sharp, −0.40 px on blurred synthetic frames of bench/aruco, where
+/// ours is −0.01 px).
+#[test]
+fn no_systematic_offset_from_opencv_subpix() {
+    use nalgebra::{Matrix3, Vector3};
+    let fixture: Value =
+        serde_json::from_str(&std::fs::read_to_string(data("opencv_detections.json")).expect("fixture")).expect("json");
+    let tut = &fixture["tutorial_dictionary"];
+    let codes: Vec<u64> = tut["codes"].as_array().expect("codes").iter().map(|c| c.as_u64().expect("u64")).collect();
+    let tutorial = Dictionary::custom("opencv_tutorial_dict", 6, 0, &codes).expect("custom dictionary");
+    let d6 = Dictionary::predefined("6x6_250").expect("dict");
+    for (file, rec) in fixture["photos"].as_object().expect("photos") {
+        let dict = if rec["dict"] == "tutorial" { &tutorial } else { d6 };
+        let mut det = ArucoDetector::new(dict, DetectorParams::default()).expect("detector");
+        let found = det.detect(&load_gray(file)).expect("detect").to_vec();
+        // normal equations of [dx, dy] = [tx, ty] + b·[ox, oy]
+        let (mut ata, mut atb, mut n) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros(), 0usize);
+        for m in rec["subpix"].as_array().expect("subpix") {
+            let id = m["id"].as_u64().expect("id") as u32;
+            let theirs = corners(&m["corners"]);
+            let Some(ours) = found.iter().find(|f| f.id == id) else { continue };
+            let centre = [0, 1].map(|a| theirs.iter().map(|c| c[a]).sum::<f64>() / 4.0);
+            for k in 0..4 {
+                let d = [ours.corners_px[k][0] - theirs[k][0], ours.corners_px[k][1] - theirs[k][1]];
+                let (ox, oy) = (theirs[k][0] - centre[0], theirs[k][1] - centre[1]);
+                let norm = ox.hypot(oy);
+                let rows = [Vector3::new(1.0, 0.0, ox / norm), Vector3::new(0.0, 1.0, oy / norm)];
+                for (r, v) in rows.iter().zip(d) {
+                    ata += r * r.transpose();
+                    atb += r * v;
+                }
+                n += 1;
+            }
+        }
+        let x = ata.lu().solve(&atb).expect("shift and outward offset are separable");
+        let (tx, ty, b) = (x[0], x[1], x[2]);
+        eprintln!("{file}: ours − OpenCV SUBPIX: shift ({tx:+.3}, {ty:+.3}) px, outward {b:+.3} px ({n} corners)");
+        // measured |shift| ≤ 0.06 px except +0.136 px in y on the JPEG grid board (its PNG: see
+        // the log; OpenCV's own SUBPIX − NONE shift there is +0.007): 0.2 px, well below the
+        // 0.5 px of a convention slip
+        assert!(tx.abs() < 0.2 && ty.abs() < 0.2, "{file}: systematic shift ({tx:+.3}, {ty:+.3}) px");
+        // outward 0.25–0.35 px measured; (0, 0.5) excludes both "ours inward" and a half-pixel slip
+        assert!(b > 0.0 && b < 0.5, "{file}: outward offset {b:+.3} px");
+    }
+}

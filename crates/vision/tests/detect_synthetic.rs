@@ -175,3 +175,40 @@ fn degenerate_images_and_parameters() {
         assert!(matches!(ArucoDetector::new(d, bad), Err(DetectError::InvalidParam { .. })));
     }
 }
+
+/// Soft-decision correction: a marker with one inner cell painted clearly in the other colour
+/// is another pattern (rejected by default, accepted with OpenCV's hard decision), while the same
+/// cell painted an ambiguous grey is corrected as a bit error.
+#[test]
+fn clear_wrong_cell_is_not_corrected_but_ambiguous_cell_is() {
+    let d = dict();
+    let id = 68;
+    // fronto-parallel, corners on pixel edges: cell (r, c) of the 7×7 grid covers pixels
+    // 45 + 10c ..= 54 + 10c, 35 + 10r ..= 44 + 10r
+    let truth = square_corners(79.5, 69.5, 70.0, 0.0, 0.0, 500.0);
+    let base = render(d, id, truth, (160, 140), 1.0, Background::Flat(150), 4);
+    let code = d.code(id).expect("code");
+    let white = (code >> 24) & 1 == 1; // inner cell (0, 0) = grid cell (1, 1), the MSB
+    let paint = |v: u8| {
+        let mut img = base.clone();
+        for y in 45..55 {
+            for x in 55..65 {
+                img.set(x, y, v);
+            }
+        }
+        img
+    };
+    let clear = paint(if white { 0 } else { 255 });
+    let find = |img: &GrayImage, params: DetectorParams| {
+        let mut det = ArucoDetector::new(d, params).expect("detector");
+        det.detect(img).expect("detect").iter().map(|m| (m.id, m.hamming)).collect::<Vec<_>>()
+    };
+    assert_eq!(find(&base, DetectorParams::default()), vec![(id, 0)]);
+    assert!(find(&clear, DetectorParams::default()).is_empty(), "a clear wrong cell must not be corrected");
+    let hard = DetectorParams { max_corrected_cell_margin: 0.5, ..Default::default() };
+    assert_eq!(find(&clear, hard), vec![(id, 1)], "OpenCV's hard decision corrects it");
+    // a grey 5 % of the contrast from the midpoint: genuinely ambiguous, whichever side it falls
+    let ambiguous = paint(if white { 115 } else { 140 });
+    let found = find(&ambiguous, DetectorParams::default());
+    assert_eq!(found.iter().map(|m| m.0).collect::<Vec<_>>(), vec![id], "{found:?}");
+}
