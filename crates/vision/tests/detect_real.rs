@@ -2,7 +2,7 @@
 //! tests/data/real/PROVENANCE.md) against OpenCV's own detections of the same files
 //! (tests/data/real/opencv_detections.json, written by tools/fixtures/detect_real.py):
 //! the same ids. Corners: the issue asks for agreement with OpenCV within 0.5 px; measured, our
-//! corners differ from OpenCV SUBPIX's by 0.34–0.61 px (median per photo), and on the flat
+//! corners differ from OpenCV SUBPIX's by 0.34–0.63 px (median per photo), and on the flat
 //! 5×7 grid board our corners fit the board plane with an RMS residual of 0.37 px against
 //! OpenCV SUBPIX's 0.63 px, i.e. the disagreement is mostly OpenCV's error. The tests check the
 //! ids exactly, bound the disagreement, and check the board-plane residual against OpenCV's.
