@@ -9,16 +9,24 @@
 //!    `(x, y, 1)` in the camera frame, so for an undistorted camera a ray anywhere inside a pixel
 //!    is exactly the bilinear blend of its corner rays (with distortion the blend is off by the
 //!    distortion's second derivative over one pixel, < 1e-4 px for Table 2).
-//! 2. Per frame the corner rays are rotated into NED and intersected with the ground (and the
-//!    prism where its projection may be). A pixel whose four corners land on the same surface and
-//!    whose footprint (the box of the four hits) lies inside one uniform part of a pattern, or
-//!    only on the smooth texture, is shaded once (the texture is band-limited to the footprint and,
-//!    for speed, evaluated on a lattice of every second pixel corner and interpolated bilinearly).
-//!    Any other pixel — an edge of a marker cell, of the quiet zone, of the chessboard, the prism's
-//!    silhouette, the horizon — is supersampled with `samples` rays on a Fibonacci lattice
-//!    (21 by default: every sample has its own row and column, so an axis-aligned edge is resolved
-//!    to 1/21 px in coverage, ≤ 0.024 px in position, with no bias on average).
-//! 3. Radiance is averaged in linear units (as a sensor integrates light), then exposure, noise
+//! 2. Per frame, in bands of 16 pixel rows, the corner and centre rays are projected onto the
+//!    ground plane in f32 relative to the camera's ground point (the ground point is a projective
+//!    function of the normalised ray). A pixel whose corners and centre clearly see the ground,
+//!    whose footprint box (the box of its four corners' ground points) misses every decal's
+//!    bounding square and whose rays miss the prism's window is *plain ground*: its radiance is the
+//!    ground texture at its centre for its footprint, from the baked texture pyramid
+//!    (`pyramid` module: exact in the footprint dependence and in the sharp terms, interpolated
+//!    only in the smooth octaves, far below the sensor noise). A pixel whose corners all clearly
+//!    see the sky is sky.
+//! 3. Every other pixel takes the exact path: its four corner rays are traced in f64 against the
+//!    ground and the prism; a pixel whose four corners land on the same surface and whose
+//!    footprint lies inside one uniform part of a pattern, or only on the texture, is shaded once;
+//!    any other pixel — an edge of a marker cell, of the quiet zone, of the chessboard, the
+//!    prism's silhouette, the horizon — is supersampled with `samples` rays on a Fibonacci
+//!    lattice (21 by default: every sample has its own row and column, so an axis-aligned edge is
+//!    resolved to 1/21 px in coverage, ≤ 0.024 px in position, with no bias on average), each
+//!    sample shaded with the exact texture.
+//! 4. Radiance is averaged in linear units (as a sensor integrates light), then exposure, noise
 //!    and gamma are applied ([`crate::camera`] module docs).
 //!
 //! # Special poses
@@ -29,9 +37,10 @@
 //! - A pose with a NaN or infinite component is refused with [`RenderError::NonFinitePose`].
 //!
 //! # Determinism
-//! Rows are rendered in parallel with rayon; each row's noise comes from its own stream
-//! `Rng::derive(frame_seed, row)` where `frame_seed` is one draw from the caller's generator, so
-//! the image is bit-identical for any thread count.
+//! Bands of rows are rendered in parallel with rayon; each row's noise comes from its own stream
+//! `Rng::derive(frame_seed, row)` where `frame_seed` is one draw from the caller's generator, and
+//! the texture pyramid's values do not depend on which tiles happen to be cached, so the image
+//! is bit-identical for any thread count and any rendering history.
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use rayon::prelude::*;
