@@ -24,7 +24,9 @@ fn on_threads<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> T {
 fn error_model_is_deterministic_across_thread_counts() {
     let mk = |name: &str| {
         let mut a = Args::new(Which::ErrorModel, out_dir(name));
-        a.samples = 8;
+        // 4 samples per hover: every path (17 hovers, statistics, fit, figures) with fewer renders;
+        // the assertions compare two runs and check the contract, not the statistics' precision
+        a.samples = 4;
         a.seed = Some(11);
         a
     };
@@ -90,7 +92,8 @@ fn paper_chain_runs_and_repeats() {
         let mut a = Args::new(Which::Paper, out_dir(name));
         a.config = Some(cfg.clone());
         a.images = 12;
-        a.samples = 5;
+        // 3 samples per hover: the fewest the error model accepts (it refuses a hover with fewer)
+        a.samples = 3;
         a.flights = 2;
         a.groups = vec!["median_bias_exp".into(), "gps_exp".into()];
         a.seed = Some(3);
