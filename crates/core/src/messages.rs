@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::euler::EulerZyx;
 use crate::frames::{Camera, Marker};
 use crate::geodesy::Geodetic;
-use crate::image::GrayImage;
+use crate::image::{GrayImage, PixelRect};
 use crate::pose::Pose;
 
 /// The autopilot's flight mode, as far as the landing system needs to know it.
@@ -88,6 +88,10 @@ pub struct Frame {
     pub seq: u64,
     /// The image (greyscale; colour sources convert at the edge).
     pub image: GrayImage,
+    /// The window of `image` that was exposed, when the source honoured a
+    /// [`crate::seams::FrameSource::request_roi`] (sensor windowing): pixels outside it are 0 and
+    /// carry no information. `None`: the whole image is valid.
+    pub roi: Option<PixelRect>,
 }
 
 /// One detected marker with its estimated pose.

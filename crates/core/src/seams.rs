@@ -3,6 +3,7 @@
 //! code depends on nothing else, so the same code flies both.
 
 use crate::geodesy::Geodetic;
+use crate::image::PixelRect;
 use crate::messages::{Frame, GotoSetpoint, NavState};
 
 /// Why the autopilot did not do what was asked.
@@ -74,4 +75,12 @@ pub enum FrameSourceError {
 pub trait FrameSource {
     /// The next frame, or `None` at the end of the stream.
     fn next_frame(&mut self) -> Result<Option<Frame>, FrameSourceError>;
+
+    /// Asks for only `roi` of the following frames to be exposed (`None`: the whole image), as a
+    /// machine-vision sensor's windowing does to save readout. A hint: a source may deliver more
+    /// than asked (a camera without windowing delivers whole frames); each [`Frame::roi`] says
+    /// what the frame holds. Default: ignored.
+    fn request_roi(&mut self, roi: Option<PixelRect>) {
+        let _ = roi;
+    }
 }

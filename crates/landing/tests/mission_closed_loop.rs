@@ -113,7 +113,7 @@ impl FrameSource for Shared {
     fn next_frame(&mut self) -> Result<Option<Frame>, FrameSourceError> {
         let mut s = self.0.borrow_mut();
         advance(&mut s, 0.05);
-        Ok(Some(Frame { t_s: s.t, seq: (s.t * 20.0).round() as u64, image: GrayImage::new(1, 1, 0) }))
+        Ok(Some(Frame { t_s: s.t, seq: (s.t * 20.0).round() as u64, image: GrayImage::new(1, 1, 0), roi: None }))
     }
 }
 

@@ -24,7 +24,7 @@
 use nalgebra::Vector3;
 use touchdown_core::frames::{Body, Ned};
 use touchdown_core::geodesy::Geodetic;
-use touchdown_core::image::GrayImage;
+use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::messages::{Frame, GotoSetpoint, NavState};
 use touchdown_core::pose::{Pose, Rotation};
 use touchdown_core::rng::Rng;
@@ -184,6 +184,13 @@ impl SimWorld {
         }
     }
 
+    /// Exposes only `roi` of the following frames (`None`: the whole image), as a sensor's
+    /// windowing would: [`Frame::roi`] says so, pixels outside are 0. Inside the window the
+    /// image is the whole-frame render's, pixel for pixel, so this changes cost, not results.
+    pub fn set_roi(&mut self, roi: Option<PixelRect>) {
+        self.renderer.set_window(roi);
+    }
+
     /// Renders the next frame (advancing the physics to its delivery time).
     pub fn render_next(&mut self) -> Result<Frame, WorldError> {
         let cfg = self.camera.config();
@@ -210,7 +217,8 @@ impl SimWorld {
             self.frames_rendered += 1;
         }
         self.vehicle.run_until(t_e + latency);
-        let frame = Frame { t_s: t_e + latency, seq: self.seq, image };
+        let roi = if self.render_images { self.renderer.window() } else { None };
+        let frame = Frame { t_s: t_e + latency, seq: self.seq, image, roi };
         self.seq += 1;
         self.next_exposure_s = t_e + self.camera.frame_period_s();
         Ok(frame)
@@ -220,6 +228,9 @@ impl SimWorld {
 impl FrameSource for SimWorld {
     fn next_frame(&mut self) -> Result<Option<Frame>, FrameSourceError> {
         self.render_next().map(Some).map_err(|e| FrameSourceError::Failed(e.to_string()))
+    }
+    fn request_roi(&mut self, roi: Option<PixelRect>) {
+        self.set_roi(roi);
     }
 }
 

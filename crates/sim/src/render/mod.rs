@@ -44,7 +44,7 @@
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use rayon::prelude::*;
-use touchdown_core::image::GrayImage;
+use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::rng::Rng;
 use touchdown_core::{Body, Camera, Ned, Pose};
 
@@ -216,6 +216,8 @@ pub struct Renderer {
     /// Largest |(x, y)| of a normalised pixel-corner ray: the tangent of the widest field angle.
     max_ray_slope: f64,
     sensor: Sensor,
+    /// The window rendered (sensor windowing); `None`: the whole image.
+    window: Option<PixelRect>,
 }
 
 /// Largest spacing (px) of image motion between two motion-blur sub-frames: finer than the
@@ -294,6 +296,7 @@ impl Renderer {
             radiance: vec![0.0; w * h],
             accum: vec![0.0; w * h],
             sensor: Sensor::new(camera.config()),
+            window: None,
         })
     }
 
@@ -306,6 +309,32 @@ impl Renderer {
         &self.camera
     }
 
+    /// Restricts the following renders to `window` (clipped to the image; `None`: the whole
+    /// image), as a sensor's windowing does: pixels outside it are 0. Inside it the image is
+    /// the whole-image render's, pixel for pixel.
+    pub fn set_window(&mut self, window: Option<PixelRect>) {
+        self.window = window.map(|w| w.intersect(&PixelRect::full(self.width, self.height)));
+    }
+
+    /// The window set by [`Renderer::set_window`] (clipped), `None` for the whole image.
+    pub fn window(&self) -> Option<PixelRect> {
+        self.window
+    }
+
+    /// Zeroes the pixels of `out` outside the window.
+    fn blank_outside_window(&self, out: &mut GrayImage) {
+        let Some(w) = self.window else { return };
+        let width = self.width;
+        for (j, row) in out.data_mut().chunks_exact_mut(width.max(1)).enumerate() {
+            if j < w.y0 || j >= w.y1() {
+                row.fill(0);
+            } else {
+                row[..w.x0].fill(0);
+                row[w.x1()..].fill(0);
+            }
+        }
+    }
+
     /// Renders one frame (no motion blur) into `out` (resized to the camera's size).
     pub fn render(
         &mut self,
@@ -316,6 +345,7 @@ impl Renderer {
         self.render_radiance(ned_from_camera)?;
         let seed = rng.next_u64();
         self.sensor.expose(&self.radiance, self.width, seed, out);
+        self.blank_outside_window(out);
         Ok(())
     }
 
@@ -440,6 +470,7 @@ impl Renderer {
         let seed = rng.next_u64();
         self.sensor.expose(&accum, self.width, seed, out);
         self.accum = accum;
+        self.blank_outside_window(out);
         Ok(())
     }
 
