@@ -7,7 +7,7 @@
 //! The same loop flies the simulator and a real PX4: only the trait objects differ.
 
 use touchdown_core::frames::Camera;
-use touchdown_core::image::GrayImage;
+use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::messages::{Frame, LandedState, MarkerObservation, NavState};
 use touchdown_core::pose::Vector;
 use touchdown_core::seams::{Autopilot, AutopilotError, FrameSource, FrameSourceError};
@@ -21,6 +21,18 @@ pub trait MarkerFront {
     /// The markers seen in `image`, each with its pose in the camera frame. `prior` is what the
     /// vehicle knows about the view before looking (see [`ViewPrior`]); a front end may ignore it.
     fn observe(&mut self, image: &GrayImage, prior: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError>;
+
+    /// The markers seen in `frame`, honouring [`Frame::roi`] (only the exposed window holds
+    /// pixels). Default: [`MarkerFront::observe`] on the whole image.
+    fn observe_frame(&mut self, frame: &Frame, prior: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError> {
+        self.observe(&frame.image, prior)
+    }
+
+    /// The window of the next image this front end needs (tracking a marker it has seen), to
+    /// be passed to `FrameSource::request_roi`; `None` (the default): the whole image.
+    fn next_roi(&self) -> Option<PixelRect> {
+        None
+    }
 }
 
 /// What the vehicle knows about a view before looking at the image.

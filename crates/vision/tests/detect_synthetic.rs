@@ -212,3 +212,38 @@ fn clear_wrong_cell_is_not_corrected_but_ambiguous_cell_is() {
     let found = find(&ambiguous, DetectorParams::default());
     assert_eq!(found.iter().map(|m| m.0).collect::<Vec<_>>(), vec![id], "{found:?}");
 }
+
+#[test]
+fn detection_in_a_window_equals_the_whole_image_to_the_bit() {
+    use touchdown_core::image::PixelRect;
+    use touchdown_vision::detect::ROI_EXACT_MARGIN_PX;
+    let d = dict();
+    let mut det = ArucoDetector::new(d, DetectorParams::default()).expect("detector");
+    let cases = [
+        (square_corners(200.3, 160.6, 14.0, 0.3, 0.2, 500.0), Background::Texture(3), 0.0, 0.0),
+        (square_corners(150.2, 140.7, 40.0, 1.1, 0.5, 500.0), Background::Texture(5), 1.2, 6.0),
+        (square_corners(210.9, 150.1, 120.0, -0.4, 0.9, 400.0), Background::Flat(90), 0.7, 3.0),
+        // touching the image's edge: the window is clipped to the image
+        (square_corners(60.0, 50.0, 60.0, 0.2, 0.0, 500.0), Background::Texture(7), 0.0, 2.0),
+    ];
+    for (k, (truth, bg, sigma, noise)) in cases.into_iter().enumerate() {
+        let mut img = blur(&render(d, 68, truth, (400, 320), 1.0, bg, 3), sigma);
+        add_noise(&mut img, noise, k as u64);
+        let whole = det.detect(&img).expect("detect").to_vec();
+        assert_eq!(whole.len(), 1, "case {k}: {whole:?}");
+        let roi = PixelRect::around_points(&whole[0].corners_px, ROI_EXACT_MARGIN_PX as f64, 400, 320);
+        // only the window's pixels may be read: everything outside is wiped
+        let mut windowed = GrayImage::new(400, 320, 0);
+        for y in roi.y0..roi.y1() {
+            for x in roi.x0..roi.x1() {
+                windowed.set(x, y, img.get(x, y).unwrap_or(0));
+            }
+        }
+        let inside = det.detect_in(&windowed, roi).expect("detect_in").to_vec();
+        // bit-identical: the same pixels feed every stage (the documented exactness claim)
+        assert_eq!(inside, whole, "case {k}, window {roi:?}");
+        // a window that cuts the marker finds nothing (never a truncated marker)
+        let cut = PixelRect { width: roi.width / 2, ..roi };
+        assert!(det.detect_in(&windowed, cut).expect("detect_in").is_empty(), "case {k}");
+    }
+}

@@ -46,7 +46,7 @@ pub mod runs;
 pub mod sample;
 pub mod threshold;
 
-use touchdown_core::image::GrayImage;
+use touchdown_core::image::{GrayImage, PixelRect};
 
 use crate::dictionary::Dictionary;
 
@@ -285,6 +285,13 @@ struct Candidate {
 /// for 2 of 263 markers of 20–40 px (recall still above OpenCV's); 0.25 costs 6 + 7 markers.
 const MARGIN_DEFAULT: f64 = 0.35;
 
+/// Margin (px) around a marker inside a [`ArucoDetector::detect_in`] window for which its result
+/// is exactly [`ArucoDetector::detect`]'s: half the largest adaptive-threshold window (the
+/// threshold of a pixel reads that far), plus the corner refinement's reach beyond the marker's
+/// edges, plus the quiet zone the contour needs. 32 px covers OpenCV's largest default window
+/// (23 px) with room for the refinement.
+pub const ROI_EXACT_MARGIN_PX: usize = 32;
+
 /// Largest cell (px) for which an unknown code is decoded again on refined corners: integer
 /// contour corners are off by up to a pixel, which only misplaces the bit samples of small
 /// cells. Measured on bench/aruco: the same recall as retrying every size (cells up to 6 px,
@@ -327,6 +334,7 @@ pub struct ArucoDetector<'d> {
     edge_pts: Vec<[f64; 2]>,
     markers: Vec<DetectedMarker>,
     rejected: Vec<RejectedCandidate>,
+    roi_image: GrayImage,
 }
 
 impl<'d> ArucoDetector<'d> {
@@ -348,6 +356,7 @@ impl<'d> ArucoDetector<'d> {
             edge_pts: Vec::new(),
             markers: Vec::new(),
             rejected: Vec::new(),
+            roi_image: GrayImage::default(),
         })
     }
 
@@ -383,6 +392,7 @@ impl<'d> ArucoDetector<'d> {
             + self.edge_pts.capacity() * size_of::<[f64; 2]>()
             + self.markers.capacity() * size_of::<DetectedMarker>()
             + self.rejected.capacity() * size_of::<RejectedCandidate>()
+            + self.roi_image.data().len()
     }
 
     /// Decodes one candidate; on success pushes the marker (corners rotated to the marker's
@@ -433,10 +443,41 @@ impl<'d> ArucoDetector<'d> {
     /// Detects the markers of the dictionary in `img`. The result borrows the detector's
     /// buffer; it is sorted by id, then by position (TL corner y, x) for equal ids.
     pub fn detect(&mut self, img: &GrayImage) -> Result<&[DetectedMarker], DetectError> {
+        self.detect_in(img, PixelRect::full(img.width(), img.height()))
+    }
+
+    /// Detects the markers lying in the window `roi` of `img` (clipped to the image), in the
+    /// image's pixel coordinates; sorted as [`detect`](Self::detect). Only pixels inside the
+    /// window are read (the rest may be unexposed, see `touchdown_core::messages::Frame::roi`).
+    ///
+    /// The size-relative rules (`min/max_marker_perimeter_rate`) use the whole image's size and
+    /// every stage works in the image's coordinates, so a marker that lies in the window with a
+    /// margin of at least [`ROI_EXACT_MARGIN_PX`] px (and a quiet zone separating it from other
+    /// dark shapes) gets the same corners, to the bit, as from [`detect`](Self::detect) on the
+    /// whole image. Markers closer than `min_distance_to_border` to the window's edge are not
+    /// reported (they may extend beyond it).
+    pub fn detect_in(&mut self, img: &GrayImage, roi: PixelRect) -> Result<&[DetectedMarker], DetectError> {
         let (w, h) = (img.width(), img.height());
         if (w as u64).saturating_mul(h as u64) > self.params.max_image_pixels {
             return Err(DetectError::ImageTooLarge { width: w, height: h, max_pixels: self.params.max_image_pixels });
         }
+        let r = roi.intersect(&PixelRect::full(w, h));
+        if r == PixelRect::full(w, h) {
+            self.run(img, img, [0, 0], w.max(h) as f64);
+        } else {
+            let mut crop = std::mem::take(&mut self.roi_image);
+            img.crop_into(&r, &mut crop);
+            self.run(img, &crop, [r.x0, r.y0], w.max(h) as f64);
+            self.roi_image = crop;
+        }
+        Ok(&self.markers)
+    }
+
+    /// The detection pipeline: contours and quads on `window` (the pixels of `img` from
+    /// `offset` on), decoding and refinement on `img` in its coordinates; the perimeter rules
+    /// relative to `max_dim` px.
+    fn run(&mut self, img: &GrayImage, window: &GrayImage, offset: [usize; 2], max_dim: f64) {
+        let (w, h) = (window.width(), window.height());
         self.markers.clear();
         self.rejected.clear();
         self.candidates.clear();
@@ -444,9 +485,9 @@ impl<'d> ArucoDetector<'d> {
         let p = &self.params;
         let border = p.min_distance_to_border as usize;
         if w <= 2 * border + 2 || h <= 2 * border + 2 {
-            return Ok(&self.markers);
+            return;
         }
-        let max_dim = w.max(h) as f64;
+        let (dx, dy) = (offset[0] as f64, offset[1] as f64);
         let rules = quad::QuadRules {
             min_points: (p.min_marker_perimeter_rate * max_dim).max(4.0) as usize,
             max_points: (p.max_marker_perimeter_rate * max_dim) as usize,
@@ -459,7 +500,7 @@ impl<'d> ArucoDetector<'d> {
         let c = p.adaptive_thresh_constant.round() as i32;
         let mut win = p.adaptive_thresh_win_size_min | 1;
         while win <= p.adaptive_thresh_win_size_max {
-            threshold::threshold_streaming(img, win, c, &mut self.row_sums, &mut self.labels);
+            threshold::threshold_streaming(window, win, c, &mut self.row_sums, &mut self.labels);
             let pw = w + 2;
             self.components.label(&self.labels, pw, h + 2);
             for (start, st) in self.components.iter(pw) {
@@ -479,7 +520,7 @@ impl<'d> ArucoDetector<'d> {
                     continue;
                 }
                 if let Ok(q) = quad::quad_from_border(&self.points, &rules) {
-                    let corners = q.map(|c| [c[0] as f64, c[1] as f64]);
+                    let corners = q.map(|c| [c[0] as f64 + dx, c[1] as f64 + dy]);
                     self.candidates.push(Candidate { corners, perimeter_px: perimeter(&corners) });
                 }
             }
@@ -553,6 +594,5 @@ impl<'d> ArucoDetector<'d> {
                 .then(a.corners_px[0][1].total_cmp(&b.corners_px[0][1]))
                 .then(a.corners_px[0][0].total_cmp(&b.corners_px[0][0]))
         });
-        Ok(&self.markers)
     }
 }
