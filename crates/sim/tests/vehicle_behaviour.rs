@@ -33,9 +33,6 @@ fn airborne(cfg: VehicleConfig, seed: u64, alt_m: f64) -> SimVehicle {
 struct Sample {
     p: Vector3<f64>,
     v: Vector3<f64>,
-    yaw_rate: f64,
-    yaw: f64,
-    yaw_sp: f64,
     sp_v: Vector3<f64>,
     sp_p: Vector3<f64>,
     sp_a: Vector3<f64>,
@@ -49,15 +46,9 @@ fn record(v: &mut SimVehicle, duration_s: f64) -> Vec<Sample> {
         v.run_until(t0 + i as f64 * DT);
         let t = v.truth();
         let sp = v.flight_stack().position_setpoint();
-        // yaw rate in NED from the body rates: ψ' = (q sinφ + r cosφ) / cosθ
-        let (phi, theta) = (t.attitude.roll_rad, t.attitude.pitch_rad);
-        let yaw_rate = (t.w_body_radps.y * phi.sin() + t.w_body_radps.z * phi.cos()) / theta.cos();
         out.push(Sample {
             p: t.p_ned_m,
             v: t.v_ned_mps,
-            yaw_rate,
-            yaw: t.attitude.yaw_rad,
-            yaw_sp: v.flight_stack().yaw_setpoint_rad(),
             sp_v: sp.map(|s| s.v_ned_mps).unwrap_or_default(),
             sp_p: sp
                 .map(|s| {
@@ -190,55 +181,179 @@ fn final_approach_stops_at_the_target() {
     assert!((past - past_no_d).abs() < 0.1, "D changes the stop by {} m", past - past_no_d);
 }
 
-/// A 170° turn while hovering: (max vehicle yaw rate °/s, max setpoint rate °/s, max heading lag
-/// behind the setpoint °, final yaw rad, yaw 1 s after the command rad).
-fn turn_170(cfg: VehicleConfig) -> (f64, f64, f64, f64, f64) {
+/// What a 170° turn while hovering shows, sampled at every physics step (°, °/s, °/s²).
+#[derive(Debug)]
+struct Turn {
+    /// Largest true yaw rate of the vehicle (Euler ψ̇ from the body rates).
+    body_rate: f64,
+    /// Largest rate of change of the yaw setpoint (finite differences of the published yaw).
+    sp_rate: f64,
+    /// Largest yaw-rate feed-forward (`trajectory_setpoint.yawspeed` in PX4).
+    ff_rate: f64,
+    /// Largest change of the setpoint's rate, per second.
+    sp_accel: f64,
+    /// Largest yaw rate the attitude controller commanded (ψ̇ of its body-rate setpoint).
+    cmd_rate: f64,
+    /// Largest heading error the attitude controller saw: setpoint − vehicle.
+    lag: f64,
+    /// Heading at the end and 1 s after the command (rad).
+    yaw_end_rad: f64,
+    yaw_1s_rad: f64,
+}
+
+/// ψ̇ (NED yaw rate, rad/s) of body rates `w` at attitude roll `phi`, pitch `theta`.
+fn euler_yaw_rate(w: &Vector3<f64>, phi: f64, theta: f64) -> f64 {
+    (w.y * phi.sin() + w.z * phi.cos()) / theta.cos()
+}
+
+fn turn_170(cfg: VehicleConfig) -> Turn {
     let mut v = airborne(cfg, 3, 10.0);
     v.goto_ned(&Vector3::new(0.0, 0.0, -10.0), Some(170f64.to_radians())).expect("goto");
-    let s = record(&mut v, 8.0);
-    let max_rate = s.iter().map(|x| x.yaw_rate.abs()).fold(0.0, f64::max).to_degrees();
-    let max_sp_rate =
-        s.windows(2).map(|w| wrap_pi(w[1].yaw_sp - w[0].yaw_sp).abs() / DT).fold(0.0, f64::max).to_degrees();
-    let max_lag = s.iter().map(|x| wrap_pi(x.yaw_sp - x.yaw).abs()).fold(0.0, f64::max).to_degrees();
-    (max_rate, max_sp_rate, max_lag, v.truth().attitude.yaw_rad, s[99].yaw)
+    let dt = v.dt_s();
+    let t0 = v.time_s();
+    let steps = (8.0 / dt).round() as usize;
+    let mut out = Turn {
+        body_rate: 0.0,
+        sp_rate: 0.0,
+        ff_rate: 0.0,
+        sp_accel: 0.0,
+        cmd_rate: 0.0,
+        lag: 0.0,
+        yaw_end_rad: 0.0,
+        yaw_1s_rad: f64::NAN,
+    };
+    let mut prev_sp = v.flight_stack().yaw_setpoint_rad();
+    let mut prev_ff = v.flight_stack().yaw_rate_setpoint_radps();
+    for _ in 0..steps {
+        // the controller of this step acts on the attitude at its start (the estimate is perfect)
+        let before = v.truth().attitude;
+        v.step_once();
+        let t = v.truth();
+        let fs = v.flight_stack();
+        let (phi, theta) = (t.attitude.roll_rad, t.attitude.pitch_rad);
+        out.body_rate = out.body_rate.max(euler_yaw_rate(&t.w_body_radps, phi, theta).abs());
+        let cmd = fs.body_rate_setpoint_radps();
+        out.cmd_rate = out.cmd_rate.max(euler_yaw_rate(&cmd, before.roll_rad, before.pitch_rad).abs());
+        // the setpoint changes at the control rate only: its rate is its change over one physics
+        // step whenever it changed, divided by the control period it covers
+        let sp = fs.yaw_setpoint_rad();
+        let ff = fs.yaw_rate_setpoint_radps();
+        if sp != prev_sp || ff != prev_ff {
+            let ctrl_dt = dt * f64::from(v.config().physics_per_control());
+            out.sp_rate = out.sp_rate.max(wrap_pi(sp - prev_sp).abs() / ctrl_dt);
+            out.sp_accel = out.sp_accel.max((ff - prev_ff).abs() / ctrl_dt);
+            prev_sp = sp;
+            prev_ff = ff;
+        }
+        out.ff_rate = out.ff_rate.max(ff.abs());
+        // the heading error the controller saw in this step
+        out.lag = out.lag.max(wrap_pi(sp - before.yaw_rad).abs());
+        if out.yaw_1s_rad.is_nan() && v.time_s() >= t0 + 1.0 - 1e-9 {
+            out.yaw_1s_rad = t.attitude.yaw_rad;
+        }
+    }
+    out.yaw_end_rad = v.truth().attitude.yaw_rad;
+    for x in
+        [&mut out.body_rate, &mut out.sp_rate, &mut out.ff_rate, &mut out.sp_accel, &mut out.cmd_rate, &mut out.lag]
+    {
+        *x = x.to_degrees();
+    }
+    out
 }
 
 #[test]
 fn yaw_rate_is_limited_by_mpc_yawrauto_max() {
+    // What PX4 limits is the yaw *setpoint*. Its parameter reference (PX4-Autopilot
+    // src/modules/mc_pos_control/multicopter_autonomous_params.c): MPC_YAWRAUTO_MAX "Limits the rate
+    // of change of the yaw setpoint to avoid large control output and mixer saturation",
+    // MPC_YAWRAUTO_ACC "Limits the acceleration of the yaw setpoint". FlightTaskAuto::_smoothYaw
+    // runs the heading through HeadingSmoothing (rate ≤ MPC_YAWRAUTO_MAX, acceleration ≤
+    // MPC_YAWRAUTO_ACC) and publishes its rate as the yawspeed feed-forward; nothing downstream
+    // clamps the body rate at it: AttitudeControl adds P·error to that feed-forward and limits the
+    // sum only by MC_YAWRATE_MAX (200 °/s). (Before PX4 v1.11, MC_YAWRAUTO_MAX in mc_att_control was
+    // a clamp on the body-rate setpoint in auto modes — "Limit for yaw rate ... in autonomous mode";
+    // it was replaced by this setpoint limit.) So the faithful test: the setpoint within the limits to
+    // round-off, and the vehicle above them by no more than what its own tracking error asks of the
+    // controller.
     let cfg = ideal_config();
     let prm = cfg.px4.clone();
     let max_deg = prm.mpc_yawrauto_max;
-    let (max_rate, max_sp_rate, max_lag, yaw, yaw_1s) = turn_170(cfg.clone());
-    eprintln!("yaw: max rate {max_rate:.2} °/s, setpoint {max_sp_rate:.2} °/s (limit {max_deg}), lag {max_lag:.2}°");
-    // the setpoint moves at most at MPC_YAWRAUTO_MAX (ramped at MPC_YAWRAUTO_ACC), exactly
-    assert!(max_sp_rate <= max_deg + 1e-6, "yaw setpoint rate {max_sp_rate} °/s");
-    // The vehicle exceeds it by the catch-up of its heading lag. PX4 feeds the setpoint's yaw
-    // *rate* forward but no yaw acceleration: while the rate ramps up at MPC_YAWRAUTO_ACC the rate
-    // loop (MC_YAWRATE_P 0.2 on a 1.7 N·m unit torque, I_zz 0.055 kg·m²: τ ≈ 0.16 s) falls behind
-    // and the heading lags the setpoint by ≈ ψ̈/(ω_r·MC_YAW_P) ≈ 3.5°; the attitude loop then
-    // commands ff + MC_YAW_P·lag (PX4 divides MC_YAW_P by MC_YAW_WEIGHT, which cancels the weight
-    // on small errors), so the rate setpoint peaks at MPC_YAWRAUTO_MAX + MC_YAW_P·lag. Bound: that,
-    // with the lag measured in this flight, and the lag itself small or the bound says nothing.
-    assert!(max_lag < 5.0, "heading lag {max_lag}°");
-    let bound = max_deg + prm.mc_yaw_p * max_lag;
-    assert!(max_rate <= bound, "yaw rate {max_rate} °/s > {bound} °/s");
+    let turn = turn_170(cfg.clone());
+    eprintln!(
+        "yaw (MC_YAW_TQ_CUTOFF {} Hz): setpoint rate {:.4} °/s, feed-forward {:.4} °/s (limit {max_deg}), setpoint \
+         acceleration {:.3} °/s² (limit {}), lag {:.2}°, commanded rate {:.2} °/s, vehicle rate {:.2} °/s",
+        prm.mc_yaw_tq_cutoff,
+        turn.sp_rate,
+        turn.ff_rate,
+        turn.sp_accel,
+        prm.mpc_yawrauto_acc,
+        turn.lag,
+        turn.cmd_rate,
+        turn.body_rate
+    );
+    // 1. PX4's guarantee, to round-off (f64 angles of a few radians: 1e-9 °/s is far above the
+    //    error of a difference over 10 ms and far below any real excess)
+    assert!(turn.sp_rate <= max_deg + 1e-9, "yaw setpoint rate {} °/s", turn.sp_rate);
+    assert!(turn.ff_rate <= max_deg + 1e-9, "yaw feed-forward {} °/s", turn.ff_rate);
+    assert!(turn.sp_accel <= prm.mpc_yawrauto_acc + 1e-9, "yaw setpoint acceleration {} °/s²", turn.sp_accel);
+    // 2. The controller: PX4 feeds the setpoint's yaw *rate* forward but no yaw acceleration, so while
+    //    the rate ramps up at MPC_YAWRAUTO_ACC the rate loop (MC_YAWRATE_P 0.2 on a 1.7 N·m unit
+    //    torque, I_zz 0.055 kg·m²: τ ≈ 0.16 s, behind PX4's 2 Hz yaw-torque low-pass) falls behind and
+    //    the heading lags the setpoint; the attitude loop then commands ff + MC_YAW_P·lag (PX4 divides
+    //    MC_YAW_P by MC_YAW_WEIGHT, which cancels the weight on small errors). The commanded rate is
+    //    bounded by that with the lag measured in this flight; the lag itself is small, or the bound
+    //    says nothing.
+    assert!(turn.lag < 5.0, "heading lag {}°", turn.lag);
+    let bound = max_deg + prm.mc_yaw_p * turn.lag;
+    assert!(turn.cmd_rate <= bound, "commanded yaw rate {} °/s > {bound} °/s", turn.cmd_rate);
+    // 3. The vehicle: the rate loop follows the command from below (a lagging, damped loop does not
+    //    overshoot it), so the vehicle's yaw rate stays under the commanded peak, hence under
+    //    MPC_YAWRAUTO_MAX + MC_YAW_P·lag: above the limit by the controller's tracking error only
+    assert!(
+        turn.body_rate <= turn.cmd_rate,
+        "vehicle yaw rate {} °/s > commanded {} °/s",
+        turn.body_rate,
+        turn.cmd_rate
+    );
     // and it does turn at that rate: 170° at 45 °/s takes 3.8 s
-    assert!(max_rate > max_deg * 0.95, "yaw rate {max_rate} °/s");
+    assert!(turn.body_rate > max_deg * 0.95, "yaw rate {} °/s", turn.body_rate);
     // the yaw loop settles within 1° after 8 s
-    assert!(wrap_pi(yaw - 170f64.to_radians()).abs() < 1f64.to_radians(), "yaw {}", yaw.to_degrees());
+    assert!(wrap_pi(turn.yaw_end_rad - 170f64.to_radians()).abs() < 1f64.to_radians(), "yaw {:?}", turn);
     // a rate limit, not a step: 1 s after the command the heading has turned less than 45°
-    assert!(yaw_1s.abs() < 45f64.to_radians(), "yaw after 1 s {}", yaw_1s.to_degrees());
+    assert!(turn.yaw_1s_rad.abs() < 45f64.to_radians(), "yaw after 1 s {}", turn.yaw_1s_rad.to_degrees());
 
-    // the mechanism, isolated: the lag is proportional to the yaw acceleration of the setpoint, so
-    // a 4× gentler MPC_YAWRAUTO_ACC leaves about a quarter of it and the vehicle within 5 % of the
-    // limit (4× gentler: 15 °/s² instead of 60)
-    let mut gentle = cfg;
+    // The mechanism, isolated: the lag, and with it the excess over the limit, is proportional to the
+    // yaw acceleration of the setpoint; a 4× gentler MPC_YAWRAUTO_ACC (15 °/s² instead of 60) leaves
+    // about a quarter of both. 0.15–0.35: a quarter, with room for the damping and integrator terms
+    // that do not scale.
+    let mut gentle = cfg.clone();
     gentle.px4.mpc_yawrauto_acc = prm.mpc_yawrauto_acc / 4.0;
-    let (rate_g, _, lag_g, _, _) = turn_170(gentle);
-    eprintln!("yaw, MPC_YAWRAUTO_ACC / 4: max rate {rate_g:.2} °/s, lag {lag_g:.2}°");
-    // 0.15–0.35: a quarter, with room for the damping and integrator terms that do not scale
-    assert!((0.15..0.35).contains(&(lag_g / max_lag)), "lag {lag_g}° vs {max_lag}°");
-    assert!(rate_g <= max_deg * 1.05, "yaw rate {rate_g} °/s with a gentle ramp");
+    let g = turn_170(gentle);
+    eprintln!(
+        "yaw, MPC_YAWRAUTO_ACC / 4: lag {:.2}°, commanded {:.2} °/s, vehicle {:.2} °/s",
+        g.lag, g.cmd_rate, g.body_rate
+    );
+    assert!(g.sp_rate <= max_deg + 1e-9, "gentle setpoint rate {} °/s", g.sp_rate);
+    assert!((0.15..0.35).contains(&(g.lag / turn.lag)), "lag {}° vs {}°", g.lag, turn.lag);
+    let excess_ratio = (g.body_rate - max_deg) / (turn.body_rate - max_deg);
+    assert!(
+        (0.15..0.35).contains(&excess_ratio),
+        "excess {} vs {} °/s",
+        g.body_rate - max_deg,
+        turn.body_rate - max_deg
+    );
+    assert!(g.body_rate <= max_deg + prm.mc_yaw_p * g.lag, "gentle: vehicle {} °/s, lag {}°", g.body_rate, g.lag);
+
+    // PX4's yaw-torque low-pass (MC_YAW_TQ_CUTOFF) slows the rate loop: without it the lag and the
+    // excess are smaller (the filter is what PX4 flies, so the default keeps it)
+    let mut unfiltered = cfg;
+    unfiltered.px4.mc_yaw_tq_cutoff = 0.0;
+    let u = turn_170(unfiltered);
+    eprintln!(
+        "yaw, MC_YAW_TQ_CUTOFF 0: lag {:.2}°, commanded {:.2} °/s, vehicle {:.2} °/s",
+        u.lag, u.cmd_rate, u.body_rate
+    );
+    assert!(u.lag < turn.lag && u.body_rate < turn.body_rate, "unfiltered {u:?} vs {turn:?}");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! `touchdown sim fly` end to end: outputs, determinism, bad plans, refusals.
 #![allow(clippy::expect_used)] // a failed expectation is the test failing
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use touchdown::cmd::sim_fly::{Args, fly};
 
@@ -12,7 +12,7 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-fn args(dir: &PathBuf, plan: &str, seed: u64) -> Args {
+fn args(dir: &Path, plan: &str, seed: u64) -> Args {
     let plan_path = dir.join("plan.toml");
     std::fs::write(&plan_path, plan).expect("write plan");
     Args { plan: plan_path, out: dir.join("out"), seed, config: None, log_hz: 20.0 }

@@ -236,12 +236,16 @@ impl AttitudeController {
 
 /// Body-rate PID on normalised torque (PX4 `RateControl`-like): D on the measured angular
 /// acceleration, low-passed at 30 Hz (PX4 `IMU_DGYRO_CUTOFF`), integrator limit 0.3
-/// (`MC_RR_INT_LIM`).
+/// (`MC_RR_INT_LIM`); the yaw torque leaves through PX4's first-order low-pass at
+/// `MC_YAW_TQ_CUTOFF` (PX4 `MulticopterRateControl`: "apply low-pass filtering on yaw axis to
+/// reduce high frequency torque caused by rotor acceleration", an `AlphaFilter` after the PID, so
+/// the integrator sees the unfiltered loop).
 #[derive(Clone, Debug, Default)]
 pub struct RateController {
     int: Vector3<f64>,
     prev_rate: Option<Vector3<f64>>,
     rate_dot_filt: Vector3<f64>,
+    yaw_torque_filt: f64,
 }
 
 const RATE_INT_LIM: f64 = 0.3;
@@ -279,7 +283,18 @@ impl RateController {
                 self.int[k] = self.int[k].clamp(-RATE_INT_LIM, RATE_INT_LIM);
             }
         }
-        torque.map(|t| t.clamp(-1.0, 1.0))
+        let mut out = torque.map(|t| t.clamp(-1.0, 1.0));
+        if prm.mc_yaw_tq_cutoff > 0.0 {
+            // PX4 `AlphaFilter::setCutoffFreq` + `update(sample, dt)`: α = dt / (dt + 1/(2π f_c)),
+            // state starting at 0 like PX4's
+            let tau_s = 1.0 / (std::f64::consts::TAU * prm.mc_yaw_tq_cutoff);
+            let alpha = dt_s / (dt_s + tau_s);
+            self.yaw_torque_filt += alpha * (out.z - self.yaw_torque_filt);
+            out.z = self.yaw_torque_filt;
+        } else {
+            self.yaw_torque_filt = out.z;
+        }
+        out
     }
 }
 

@@ -7,7 +7,8 @@
 //!   line to it (horizontal and vertical speeds limited independently, as in PX4) and stops there,
 //!   creeping onto it at the end with PX4's speed limit; the trajectory state is never reset by a
 //!   new target;
-//! - a given heading is approached at most at `MPC_YAWRAUTO_MAX`;
+//! - a given heading is approached along PX4's heading smoothing: rate ≤ `MPC_YAWRAUTO_MAX`,
+//!   yaw acceleration ≤ `MPC_YAWRAUTO_ACC` (the limits are on the setpoint, as in PX4);
 //! - takeoff climbs at `MPC_TKO_SPEED` above the current position and then loiters;
 //! - hold loiters at the trajectory's stopping point;
 //! - land holds xy at the stopping point and descends at `MPC_LAND_SPEED` below `MPC_LAND_ALT2`,
@@ -23,7 +24,7 @@ use touchdown_core::messages::{FlightMode, LandedState};
 use super::control::{AttitudeController, AttitudeSetpoint, PositionController, PositionSetpoint, RateController};
 use super::dynamics::{Mixer, WrenchCommand, yaw_of};
 use super::params::{Airframe, Px4Params};
-use super::smoothing::{PositionSmoothing, SmoothingLimits, px4_max_speed_from_distance_mps};
+use super::smoothing::{JerkLimitedAxis, PositionSmoothing, SmoothingLimits, px4_max_speed_from_distance_mps};
 
 /// The estimated state the flight stack controls on.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -100,6 +101,7 @@ pub struct FlightStack {
     att_ctrl: AttitudeController,
     rate_ctrl: RateController,
     att_sp: AttitudeSetpoint,
+    rate_sp_radps: Vector3<f64>,
     pos_sp: Option<PositionSetpoint>,
     freeze_integrators: bool,
     last_est: Option<Estimate>,
@@ -131,6 +133,7 @@ impl FlightStack {
                 thrust_frac: 0.0,
                 yaw_rate_radps: 0.0,
             },
+            rate_sp_radps: Vector3::zeros(),
             pos_sp: None,
             freeze_integrators: true,
             last_est: None,
@@ -199,6 +202,16 @@ impl FlightStack {
     pub fn yaw_setpoint_rad(&self) -> f64 {
         self.yaw_sp_rad
     }
+    /// The yaw-rate feed-forward of the setpoint (rad/s): the rate of the smoothed heading, what PX4
+    /// publishes as `trajectory_setpoint.yawspeed`.
+    pub fn yaw_rate_setpoint_radps(&self) -> f64 {
+        self.yaw_rate_sp_radps
+    }
+    /// The body-rate setpoint (FRD, rad/s) the attitude controller gave the rate controller in the
+    /// last physics step (zero while not flying).
+    pub fn body_rate_setpoint_radps(&self) -> Vector3<f64> {
+        self.rate_sp_radps
+    }
     /// Whether the trajectory has arrived at the target and stopped.
     pub fn trajectory_settled(&self) -> bool {
         let Some(t) = self.target_ned_m() else { return false };
@@ -262,6 +275,7 @@ impl FlightStack {
         self.traj.reset(&est.p_ned_m, &Vector3::zeros());
         let yaw = yaw_of(&est.ned_from_body);
         self.yaw_sp_rad = yaw;
+        self.yaw_rate_sp_radps = 0.0;
         self.yaw_target_rad = yaw;
         self.pos_ctrl.reset();
         self.rate_ctrl.reset();
@@ -336,23 +350,18 @@ impl FlightStack {
             return;
         }
 
-        // yaw: towards the target heading (shortest way) at most at MPC_YAWRAUTO_MAX, with the
-        // rate changing at most at MPC_YAWRAUTO_ACC and braking so as to stop on the heading
+        // yaw: PX4's HeadingSmoothing (FlightTaskAuto::_smoothYaw), a VelocitySmoothing whose
+        // "velocity" is the heading: towards the target heading the shortest way, the heading rate
+        // at most MPC_YAWRAUTO_MAX, its change at most MPC_YAWRAUTO_ACC, time-optimal and integrated
+        // exactly (piecewise-constant yaw acceleration), arriving with zero rate; the smoothed rate
+        // is the yaw-rate feed-forward
         let max_rate = self.prm.mpc_yawrauto_max.to_radians();
         let max_acc = self.prm.mpc_yawrauto_acc.to_radians();
-        let err = wrap_pi(self.yaw_target_rad - self.yaw_sp_rad);
-        let brake_rate = (2.0 * max_acc * err.abs()).sqrt();
-        let want = err.signum() * max_rate.min(brake_rate);
-        let dr = max_acc * dt_s;
-        let rate = want.clamp(self.yaw_rate_sp_radps - dr, self.yaw_rate_sp_radps + dr);
-        if err.abs() <= (rate * dt_s).abs() && err.abs() < 4.0 * dr * dt_s {
-            // arriving within this step at a rate the acceleration limit can stop: snap
-            self.yaw_sp_rad = self.yaw_target_rad;
-            self.yaw_rate_sp_radps = 0.0;
-        } else {
-            self.yaw_sp_rad = wrap_pi(self.yaw_sp_rad + rate * dt_s);
-            self.yaw_rate_sp_radps = rate;
-        }
+        let target_unwrapped = self.yaw_sp_rad + wrap_pi(self.yaw_target_rad - self.yaw_sp_rad);
+        let mut heading = JerkLimitedAxis { a: self.yaw_rate_sp_radps, v: self.yaw_sp_rad, x: 0.0 };
+        heading.update(target_unwrapped, max_rate, max_acc, dt_s);
+        self.yaw_sp_rad = wrap_pi(heading.v);
+        self.yaw_rate_sp_radps = heading.a;
 
         let height_m = -est.p_ned_m.z;
         let (target, vz_override, up_speed) = match self.mode {
@@ -468,12 +477,15 @@ impl FlightStack {
     pub fn update_inner(&mut self, dt_s: f64, q_est: &UnitQuaternion<f64>, rate_body_radps: &Vector3<f64>) -> [f64; 4] {
         let flying = self.armed() && !self.landed && self.pos_sp.is_some();
         if !self.armed() {
+            self.rate_sp_radps = Vector3::zeros();
             return [0.0; 4];
         }
         if !flying {
+            self.rate_sp_radps = Vector3::zeros();
             return [self.idle_thrust_n; 4];
         }
         let rate_sp = self.att_ctrl.update(&self.prm, q_est, &self.att_sp);
+        self.rate_sp_radps = rate_sp;
         let torque_n = self.rate_ctrl.update(&self.prm, &rate_sp, rate_body_radps, dt_s, self.freeze_integrators);
         let rp = self.mixer.unit_roll_pitch_moment_nm();
         let m = Vector3::new(torque_n.x * rp, torque_n.y * rp, torque_n.z * self.mixer.unit_yaw_moment_nm());

@@ -180,6 +180,10 @@ pub struct Px4Params {
     pub mc_yawrate_p: f64,
     /// `MC_YAWRATE_I`. Default 0.1.
     pub mc_yawrate_i: f64,
+    /// `MC_YAW_TQ_CUTOFF`: cut-off of the first-order low-pass PX4's `MulticopterRateControl` applies
+    /// to the yaw torque setpoint after the rate PID ("reduces vibrations by lowering high frequency
+    /// torque caused by rotor acceleration") (Hz); 0 disables it. Default 2.
+    pub mc_yaw_tq_cutoff: f64,
     /// `NAV_ACC_RAD`: acceptance radius of a waypoint (m). Default 10. Reported through
     /// [`super::SimVehicle::target_reached`]; a reposition target is always flown to a stop.
     pub nav_acc_rad: f64,
@@ -245,6 +249,7 @@ impl Default for Px4Params {
             mc_pitchrate_d: 0.003,
             mc_yawrate_p: 0.2,
             mc_yawrate_i: 0.1,
+            mc_yaw_tq_cutoff: 2.0,
             nav_acc_rad: 10.0,
             lndmc_z_vel_max: 0.5,
             lndmc_xy_vel_max: 1.5,
@@ -413,6 +418,7 @@ impl VehicleConfig {
         check_range("px4.MC_PITCHRATE_D", p.mc_pitchrate_d, 0.0, 0.01)?;
         check_range("px4.MC_YAWRATE_P", p.mc_yawrate_p, 0.0, 0.6)?;
         check_range("px4.MC_YAWRATE_I", p.mc_yawrate_i, 0.0, 10.0)?;
+        check_range("px4.MC_YAW_TQ_CUTOFF", p.mc_yaw_tq_cutoff, 0.0, 10.0)?;
         check_range("px4.NAV_ACC_RAD", p.nav_acc_rad, 0.05, 200.0)?;
         check_range("px4.LNDMC_Z_VEL_MAX", p.lndmc_z_vel_max, 0.1, 10.0)?;
         check_range("px4.LNDMC_XY_VEL_MAX", p.lndmc_xy_vel_max, 0.1, 10.0)?;
