@@ -13,7 +13,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use std::hint::black_box;
 use touchdown_core::euler::EulerZyx;
-use touchdown_core::image::GrayImage;
+use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::rng::Rng;
 use touchdown_core::{Body, Ned, Pose};
 use touchdown_sim::camera::{SimCamera, SimCameraConfig};
@@ -121,6 +121,46 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
         });
         g.finish();
     }
+    // sensor windowing: the whole frame against the tracking windows of a 10 m and a 20 m view,
+    // still and with motion blur (a fast pose change: the configured maximum of sub-frames)
+    let mut g = c.benchmark_group("render_window_1thread");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+    // (name, exposure start and end, window): 0.11 m and 2–3° of attitude in one exposure
+    let windows = [
+        (
+            "10m",
+            vehicle(0.5, 0.3, -10.0, 1.0, -2.0, 20.0),
+            vehicle(0.6, 0.25, -10.0, 3.0, -3.0, 21.0),
+            PixelRect { x0: 240, y0: 160, width: 160, height: 160 },
+        ),
+        (
+            "20m",
+            vehicle(0.5, 0.3, -20.0, 1.0, -2.0, 20.0),
+            vehicle(0.6, 0.25, -20.0, 3.0, -3.0, 21.0),
+            PixelRect { x0: 290, y0: 210, width: 60, height: 60 },
+        ),
+    ];
+    for (name, v, moved, win) in windows {
+        let start = ned_from_camera(&cam, &v);
+        let end = ned_from_camera(&cam, &moved);
+        let mut r = Renderer::new(&textured, &cam).expect("renderer");
+        let blur = r.motion_blur_samples(&start, &end);
+        let mut rng = Rng::new(1);
+        let mut img = GrayImage::default();
+        for (label, window) in [("full", None), ("window", Some(win))] {
+            let id = format!("{name}/{label}_{}x{}", window.map_or(640, |w| w.width), window.map_or(480, |w| w.height));
+            r.set_window(window);
+            g.bench_function(format!("still/{id}"), |b| {
+                pool.install(|| b.iter(|| r.render(black_box(&start), &mut rng, &mut img).expect("render")))
+            });
+            g.bench_function(format!("blur{blur}/{id}"), |b| {
+                pool.install(|| {
+                    b.iter(|| r.render_motion(black_box(&start), &end, &mut rng, &mut img).expect("render"))
+                })
+            });
+        }
+    }
+    g.finish();
     c.bench_function("renderer_new_640x480", |b| {
         b.iter(|| Renderer::new(black_box(&textured), &cam).expect("renderer"))
     });

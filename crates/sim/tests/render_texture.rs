@@ -8,16 +8,14 @@
 //! (`undistort_px`), the pose applied in f64, the texture from `Scene::texture_albedo`.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
+use common::vehicle;
 use nalgebra::{Point3, Vector3};
-use touchdown_core::euler::EulerZyx;
 use touchdown_core::{Body, Camera, Ned, Pose};
 use touchdown_sim::camera::{SimCamera, SimCameraConfig};
 use touchdown_sim::render::{Renderer, ned_from_camera};
 use touchdown_sim::scene::{Scene, SceneConfig};
-
-fn vehicle(n: f64, e: f64, d: f64, roll_deg: f64, pitch_deg: f64, yaw_deg: f64) -> Pose<Ned, Body> {
-    Pose::from_parts(EulerZyx::from_degrees(roll_deg, pitch_deg, yaw_deg).rotation(), Vector3::new(n, e, d))
-}
 
 /// Ground point `(n, e)` of the ray through pixel `(u, v)`, if it meets the ground.
 fn ground(cam: &SimCamera, pc: &Pose<Ned, Camera>, u: f64, v: f64) -> Option<(f64, f64)> {

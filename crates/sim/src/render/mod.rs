@@ -29,6 +29,17 @@
 //! 4. Radiance is averaged in linear units (as a sensor integrates light), then exposure, noise
 //!    and gamma are applied ([`crate::camera`] module docs).
 //!
+//! # Sensor windowing
+//! [`Renderer::set_window`] restricts the following frames to a rectangle of pixels, as a
+//! machine-vision sensor's windowing does: only the window's pixels are projected, classified,
+//! shaded and exposed, and only the texture tiles of the 8 × 8-pixel cells that meet it are
+//! prepared; every other pixel of the image (and of [`Renderer::render_radiance`]) is 0. Every
+//! step above is a function of the pixel alone (its rays, the pose, the texture), and the noise
+//! of row `j` is the stream `Rng::derive(frame_seed, j)` consumed left to right, advanced past
+//! the columns left of the window, so inside the window the frame is the whole frame's, byte for
+//! byte (`tests/render_window.rs`); the number of motion-blur sub-frames stays the whole image's
+//! bound for the same reason. [`Renderer::last_stats`] counts the work done.
+//!
 //! # Special poses
 //! - Rays pointing at or above the horizon see the sky (uniform radiance `light.sky_radiance`).
 //! - A camera at or below the ground (camera D ≥ 0 m) is buried: the ground is opaque, so the whole
@@ -41,6 +52,8 @@
 //! `Rng::derive(frame_seed, row)` where `frame_seed` is one draw from the caller's generator, and
 //! the texture pyramid's values do not depend on which tiles happen to be cached, so the image
 //! is bit-identical for any thread count and any rendering history.
+
+use std::ops::Range;
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use rayon::prelude::*;
@@ -218,6 +231,25 @@ pub struct Renderer {
     sensor: Sensor,
     /// The window rendered (sensor windowing); `None`: the whole image.
     window: Option<PixelRect>,
+    /// The part of `radiance` that may hold non-zero values (the last pass's window).
+    radiance_dirty: PixelRect,
+    /// Work done since the last public render call began.
+    stats: RenderStats,
+}
+
+/// Work counters of the last [`Renderer::render`], [`Renderer::render_motion`] or
+/// [`Renderer::render_radiance`] call (summed over motion-blur sub-frames): what sensor windowing
+/// saves, counted rather than timed.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct RenderStats {
+    /// Radiance passes (1, or the motion-blur sub-frames).
+    pub passes: usize,
+    /// Pixels shaded, over all passes.
+    pub pixels_shaded: usize,
+    /// Of those, pixels that took the exact path (traced corners, maybe supersampled).
+    pub pixels_exact: usize,
+    /// Texture tiles this renderer baked (before the pixel pass and after it for missed lookups).
+    pub tiles_baked: usize,
 }
 
 /// Largest spacing (px) of image motion between two motion-blur sub-frames: finer than the
@@ -297,6 +329,8 @@ impl Renderer {
             accum: vec![0.0; w * h],
             sensor: Sensor::new(camera.config()),
             window: None,
+            radiance_dirty: PixelRect::default(),
+            stats: RenderStats::default(),
         })
     }
 
@@ -311,7 +345,8 @@ impl Renderer {
 
     /// Restricts the following renders to `window` (clipped to the image; `None`: the whole
     /// image), as a sensor's windowing does: pixels outside it are 0. Inside it the image is
-    /// the whole-image render's, pixel for pixel.
+    /// the whole-image render's, pixel for pixel, and only the window's pixels are rendered (the
+    /// cost scales with its area; see the module docs).
     pub fn set_window(&mut self, window: Option<PixelRect>) {
         self.window = window.map(|w| w.intersect(&PixelRect::full(self.width, self.height)));
     }
@@ -321,18 +356,14 @@ impl Renderer {
         self.window
     }
 
-    /// Zeroes the pixels of `out` outside the window.
-    fn blank_outside_window(&self, out: &mut GrayImage) {
-        let Some(w) = self.window else { return };
-        let width = self.width;
-        for (j, row) in out.data_mut().chunks_exact_mut(width.max(1)).enumerate() {
-            if j < w.y0 || j >= w.y1() {
-                row.fill(0);
-            } else {
-                row[..w.x0].fill(0);
-                row[w.x1()..].fill(0);
-            }
-        }
+    /// The window as a rectangle: the whole image when none is set.
+    fn active_window(&self) -> PixelRect {
+        self.window.unwrap_or(PixelRect::full(self.width, self.height))
+    }
+
+    /// Work counters of the last render call (see [`RenderStats`]).
+    pub fn last_stats(&self) -> RenderStats {
+        self.stats
     }
 
     /// Renders one frame (no motion blur) into `out` (resized to the camera's size).
@@ -342,10 +373,10 @@ impl Renderer {
         rng: &mut Rng,
         out: &mut GrayImage,
     ) -> Result<(), RenderError> {
-        self.render_radiance(ned_from_camera)?;
+        self.stats = RenderStats::default();
+        self.radiance_pass(ned_from_camera)?;
         let seed = rng.next_u64();
-        self.sensor.expose(&self.radiance, self.width, seed, out);
-        self.blank_outside_window(out);
+        self.sensor.expose_window(&self.radiance, self.width, seed, Some(self.active_window()), out);
         Ok(())
     }
 
@@ -454,28 +485,46 @@ impl Renderer {
         rng: &mut Rng,
         out: &mut GrayImage,
     ) -> Result<(), RenderError> {
+        self.stats = RenderStats::default();
+        // the sub-frame count comes from the whole image's motion, whatever the window, so that
+        // the window's pixels are the whole frame's
         let n = self.motion_blur_samples(start, end);
+        let win = self.active_window();
+        let w = self.width;
         let mut accum = std::mem::take(&mut self.accum);
-        accum.iter_mut().for_each(|a| *a = 0.0);
+        // only the window's accumulator is used (the sensor reads nothing else)
+        for_window_rows(&mut accum, w, &win, |_, a| a.fill(0.0));
         for k in 0..n {
             let s = (k as f64 + 0.5) / n as f64;
             let pose: Pose<Ned, Camera> = Pose::from_isometry(interpolate(&start.iso, &end.iso, s));
-            let r = self.render_radiance(&pose);
+            let r = self.radiance_pass(&pose);
             if let Err(e) = r {
                 self.accum = accum;
                 return Err(e);
             }
-            accum.iter_mut().zip(&self.radiance).for_each(|(a, &l)| *a += l / n as f32);
+            let radiance = &self.radiance;
+            for_window_rows(&mut accum, w, &win, |j, a| {
+                let src = &radiance[j * w + win.x0..j * w + win.x1()];
+                a.iter_mut().zip(src).for_each(|(a, &l)| *a += l / n as f32);
+            });
         }
         let seed = rng.next_u64();
-        self.sensor.expose(&accum, self.width, seed, out);
+        self.sensor.expose_window(&accum, self.width, seed, Some(win), out);
         self.accum = accum;
-        self.blank_outside_window(out);
         Ok(())
     }
 
-    /// Renders the linear radiance of a frame (before the sensor) and returns it, row-major.
+    /// Renders the linear radiance of a frame (before the sensor) and returns it, row-major,
+    /// `W × H`: inside the window ([`Renderer::set_window`]) the whole frame's values, 0 outside.
     pub fn render_radiance(&mut self, ned_from_camera: &Pose<Ned, Camera>) -> Result<&[f32], RenderError> {
+        self.stats = RenderStats::default();
+        self.radiance_pass(ned_from_camera)?;
+        Ok(&self.radiance)
+    }
+
+    /// One radiance pass over the window into `self.radiance` (0 outside the window); adds to
+    /// the work counters.
+    fn radiance_pass(&mut self, ned_from_camera: &Pose<Ned, Camera>) -> Result<(), RenderError> {
         let iso = &ned_from_camera.iso;
         let finite =
             iso.translation.vector.iter().all(|c| c.is_finite()) && iso.rotation.coords.iter().all(|c| c.is_finite());
@@ -499,18 +548,29 @@ impl Renderer {
         let buried = o.z >= 0.0;
         let geo = FrameGeometry { scene: &self.scene, r, o, prism, prism_window, buried };
         let w = self.width;
+        let win = self.active_window();
+        // values left from an earlier, different window are cleared: only `win` is written now
+        if !win.contains_rect(&self.radiance_dirty) {
+            let dirty = self.radiance_dirty;
+            for_window_rows(&mut self.radiance, w, &dirty, |_, row| row.fill(0.0));
+        }
+        self.radiance_dirty = win;
+        self.stats.passes += 1;
         if buried {
             // the ground is opaque: every ray is dark
-            self.radiance.iter_mut().for_each(|v| *v = 0.0);
-            return Ok(&self.radiance);
+            for_window_rows(&mut self.radiance, w, &win, |_, row| row.fill(0.0));
+            return Ok(());
+        }
+        if win.is_empty() {
+            return Ok(());
         }
         let plane = GroundPlane::new(&self.scene, &r, &o, prism_window, self.options.supersample_all);
         // 1. the texture tiles this frame needs, baked before the pixel pass
         let textured = self.scene.is_textured();
         self.pyramid.begin_frame([o.x, o.y]);
         if textured {
-            let rects = self.tile_rects(&plane);
-            self.pyramid.prepare(&self.scene, &rects, MAX_TILE_TABLE);
+            let rects = self.tile_rects(&plane, &win);
+            self.stats.tiles_baked += self.pyramid.prepare(&self.scene, &rects, MAX_TILE_TABLE);
         }
         // 2. shade the rows
         let ctx = RowContext {
@@ -528,38 +588,58 @@ impl Renderer {
             pattern: &self.pattern,
             width: w,
         };
-        let missed: Vec<TileKey> = self
-            .radiance
+        // the bands of BAND_ROWS rows (aligned to row 0) that meet the window
+        let (b0, b1) = (win.y0 / BAND_ROWS, win.y1().div_ceil(BAND_ROWS));
+        let rows_end = (b1 * BAND_ROWS).min(self.height) * w;
+        let cols = win.x0..win.x1();
+        let (missed, counts): (Vec<TileKey>, PassCounts) = self.radiance[b0 * BAND_ROWS * w..rows_end]
             .par_chunks_mut(w * BAND_ROWS)
             .enumerate()
             .map_init(
                 || BandScratch::new(w),
                 |scratch, (b, band)| {
+                    let j0 = (b0 + b) * BAND_ROWS;
+                    let rows = win.y0.max(j0) - j0..win.y1().min(j0 + BAND_ROWS) - j0;
                     let mut missed = Vec::new();
-                    ctx.shade_band(b * BAND_ROWS, band, scratch, &mut missed);
-                    missed
+                    let counts = ctx.shade_band(j0, band, rows, cols.clone(), scratch, &mut missed);
+                    (missed, counts)
                 },
             )
-            .reduce(Vec::new, |mut a, b| {
-                a.extend(b);
-                a
-            });
+            .reduce(
+                || (Vec::new(), PassCounts::default()),
+                |(mut a, ca), (b, cb)| {
+                    a.extend(b);
+                    (a, PassCounts { shaded: ca.shaded + cb.shaded, exact: ca.exact + cb.exact })
+                },
+            );
+        self.stats.pixels_shaded += counts.shaded;
+        self.stats.pixels_exact += counts.exact;
         // 3. tiles the lookups missed (rare: slivers between the pre-pass samples) are baked for
         //    the next frames; this frame already used their exact values
         if !missed.is_empty() {
-            self.pyramid.bake_missed(&self.scene, missed);
+            self.stats.tiles_baked += self.pyramid.bake_missed(&self.scene, missed);
         }
-        Ok(&self.radiance)
+        Ok(())
     }
 
-    /// Tiles of the texture pyramid the plain-ground pixels of this frame need: from the ground
-    /// points of every 8th pixel corner, the box of each 8 × 8-pixel cell and the pyramid levels
-    /// of its footprint range.
-    fn tile_rects(&self, plane: &GroundPlane) -> Vec<TileRect> {
+    /// Tiles of the texture pyramid the plain-ground pixels of this frame's window need: from the
+    /// ground points of every 8th pixel corner, the box of each 8 × 8-pixel cell that meets the
+    /// window and the pyramid levels of its footprint range.
+    fn tile_rects(&self, plane: &GroundPlane, win: &PixelRect) -> Vec<TileRect> {
         const STEP: usize = 8;
         let (w, h) = (self.width, self.height);
-        let xs: Vec<usize> = (0..=w).step_by(STEP).chain((!w.is_multiple_of(STEP)).then_some(w)).collect();
-        let ys: Vec<usize> = (0..=h).step_by(STEP).chain((!h.is_multiple_of(STEP)).then_some(h)).collect();
+        // the grid of the whole image, cut to the cells whose pixels [xs[a], xs[a+1]) meet the
+        // window: corner indices from the last grid line at or left of x0 to the first at or
+        // right of x1
+        let grid = |n: usize, lo: usize, hi: usize| -> Vec<usize> {
+            let (first, last) = (lo / STEP * STEP, hi.div_ceil(STEP) * STEP);
+            (first..=last.min(n)).step_by(STEP).chain((last > n && !n.is_multiple_of(STEP)).then_some(n)).collect()
+        };
+        if win.is_empty() {
+            return Vec::new();
+        }
+        let xs = grid(w, win.x0, win.x1());
+        let ys = grid(h, win.y0, win.y1());
         let project_row = |cj: usize| -> Vec<Option<(f32, f32)>> {
             xs.iter()
                 .map(|&ci| {
@@ -774,6 +854,26 @@ impl GroundPlane {
     }
 }
 
+/// Pixels shaded by a pass (see [`RenderStats`]).
+#[derive(Copy, Clone, Debug, Default)]
+struct PassCounts {
+    shaded: usize,
+    exact: usize,
+}
+
+/// Calls `f(row, pixels)` with the part of each row of `rect` in a row-major `buf` of width `w`
+/// (nothing for an empty `rect`).
+fn for_window_rows(buf: &mut [f32], w: usize, rect: &PixelRect, mut f: impl FnMut(usize, &mut [f32])) {
+    if rect.is_empty() {
+        return;
+    }
+    for j in rect.y0..rect.y1() {
+        if let Some(row) = buf.get_mut(j * w + rect.x0..j * w + rect.x1()) {
+            f(j, row);
+        }
+    }
+}
+
 /// Rows of pixels shaded together; inside a band, pixels go in blocks of
 /// `BAND_ROWS × BLOCK_COLS`, so that the texture tiles a block reads stay in cache.
 const BAND_ROWS: usize = 16;
@@ -826,15 +926,16 @@ fn classify_row(
     top: &RayRow,
     bot: &RayRow,
     mid: &RayRow,
+    cols: Range<usize>,
     boxes: &mut [Vec<f32>; 4],
     class: &mut [u8],
 ) {
     let [tn, te, tz] = top;
     let [bn, be, bz] = bot;
     let mz = &mid[2];
-    let w = class.len();
+    let w = class.len().min(cols.end);
     let [b0, b1, b2, b3] = boxes;
-    for i in 0..w.min(tn.len().saturating_sub(1)).min(bn.len().saturating_sub(1)).min(mz.len()) {
+    for i in cols.start..w.min(tn.len().saturating_sub(1)).min(bn.len().saturating_sub(1)).min(mz.len()) {
         let zmin = tz[i].min(tz[i + 1]).min(bz[i]).min(bz[i + 1]).min(mz[i]);
         let zmax = tz[i].max(tz[i + 1]).max(bz[i]).max(bz[i + 1]);
         b0[i] = tn[i].min(tn[i + 1]).min(bn[i]).min(bn[i + 1]);
@@ -850,7 +951,7 @@ fn classify_row(
         };
     }
     for d in &plane.decal_boxes {
-        for i in 0..w.min(b0.len()).min(b1.len()).min(b2.len()).min(b3.len()) {
+        for i in cols.start..w.min(b0.len()).min(b1.len()).min(b2.len()).min(b3.len()) {
             let meets = b1[i] >= d[0] && b0[i] <= d[1] && b3[i] >= d[2] && b2[i] <= d[3];
             if meets && class[i] == CLASS_PLAIN {
                 class[i] = CLASS_EXACT;
@@ -859,10 +960,12 @@ fn classify_row(
     }
 }
 
-/// Projects rays onto the ground: `(n, e, d_z)` per ray, `n = e = NaN` where `d_z ≤ DZ_EPS`.
+/// Projects rays onto the ground: `(n, e, d_z)` per ray, `n = e = NaN` where `d_z ≤ DZ_EPS`;
+/// ray `k` of `xs`, `ys` goes to entry `at + k` of `out`'s rows.
 #[inline]
-fn project_rays(plane: &GroundPlane, xs: &[f32], ys: &[f32], out: &mut RayRow) {
+fn project_rays(plane: &GroundPlane, xs: &[f32], ys: &[f32], out: &mut RayRow, at: usize) {
     let [on, oe, odz] = out;
+    let (on, oe, odz) = (&mut on[at..], &mut oe[at..], &mut odz[at..]);
     let r = &plane.r;
     for ((((&x, &y), n), e), dz) in xs.iter().zip(ys).zip(on.iter_mut()).zip(oe.iter_mut()).zip(odz.iter_mut()) {
         let z = r[6] * x + r[7] * y + r[8];
@@ -898,38 +1001,65 @@ impl<'a> RowContext<'a> {
         if self.textured { self.pyramid.sample(self.geo.scene, n, e, fp, cursor, missed) } else { self.flat_albedo }
     }
 
-    /// Shades the band of pixel rows starting at row `j0` (`band` holds whole rows).
-    fn shade_band(&self, j0: usize, band: &mut [f32], s: &mut BandScratch, missed: &mut Vec<TileKey>) {
+    /// Shades the pixels `rows × cols` of the band of pixel rows starting at row `j0` (`band`
+    /// holds the band's whole rows; `rows` counts from `j0`); every pixel's value depends on the
+    /// pixel alone, not on which others are shaded with it. Returns what was shaded.
+    fn shade_band(
+        &self,
+        j0: usize,
+        band: &mut [f32],
+        rows: Range<usize>,
+        cols: Range<usize>,
+        s: &mut BandScratch,
+        missed: &mut Vec<TileKey>,
+    ) -> PassCounts {
         let mut cursor = TileCursor::new();
         let w = self.width;
-        let rows = band.len() / w.max(1);
-        for (r, out) in s.corners.iter_mut().enumerate().take(rows + 1) {
-            let c = (j0 + r) * (w + 1);
-            project_rays(self.plane, &self.corner_x[c..c + w + 1], &self.corner_y[c..c + w + 1], out);
+        let rows = rows.start..rows.end.min(band.len() / w.max(1));
+        let (x0, x1) = (cols.start, cols.end.min(w));
+        let mut counts = PassCounts::default();
+        if rows.is_empty() || x0 >= x1 {
+            return counts;
         }
-        for (r, out) in s.centers.iter_mut().enumerate().take(rows) {
+        // the corner rays x0..=x1 and centre rays x0..x1 of the rows
+        for r in rows.start..=rows.end {
+            let c = (j0 + r) * (w + 1);
+            let out = &mut s.corners[r];
+            project_rays(self.plane, &self.corner_x[c + x0..c + x1 + 1], &self.corner_y[c + x0..c + x1 + 1], out, x0);
+        }
+        for r in rows.clone() {
             let c = (j0 + r) * w;
-            project_rays(self.plane, &self.center_x[c..c + w], &self.center_y[c..c + w], out);
+            let out = &mut s.centers[r];
+            project_rays(self.plane, &self.center_x[c + x0..c + x1], &self.center_y[c + x0..c + x1], out, x0);
         }
         let prism = self.plane.prism_window.is_some();
         if prism {
-            for (r, mask) in s.prism.iter_mut().enumerate().take(rows) {
+            for r in rows.clone() {
                 let (c0, c1) = ((j0 + r) * (w + 1), (j0 + r + 1) * (w + 1));
-                for (i, p) in mask.iter_mut().enumerate() {
+                for (i, p) in s.prism[r].iter_mut().enumerate().take(x1 + 1).skip(x0) {
                     *p = self.plane.in_prism_window(self.corner_x[c0 + i], self.corner_y[c0 + i])
                         || self.plane.in_prism_window(self.corner_x[c1 + i], self.corner_y[c1 + i]);
                 }
             }
         }
-        for r in 0..rows {
-            classify_row(self.plane, &s.corners[r], &s.corners[r + 1], &s.centers[r], &mut s.boxes[r], &mut s.class[r]);
+        for r in rows.clone() {
+            classify_row(
+                self.plane,
+                &s.corners[r],
+                &s.corners[r + 1],
+                &s.centers[r],
+                x0..x1,
+                &mut s.boxes[r],
+                &mut s.class[r],
+            );
         }
         // plain-ground pixels of a block row: (column, n, e, fp), then their fetched texels
         let mut plain = [(0usize, 0.0f32, 0.0f32, 0.0f32); BLOCK_COLS];
         let mut fetched = [pyramid::Fetched::default(); BLOCK_COLS];
-        for c0 in (0..w).step_by(BLOCK_COLS) {
-            let c1 = (c0 + BLOCK_COLS).min(w);
-            for r in 0..rows {
+        counts.shaded = rows.len() * (x1 - x0);
+        for c0 in (x0..x1).step_by(BLOCK_COLS) {
+            let c1 = (c0 + BLOCK_COLS).min(x1);
+            for r in rows.clone() {
                 let (top, bot, mid) = (&s.corners[r], &s.corners[r + 1], &s.centers[r]);
                 let mask = &s.prism[r];
                 let row = &mut band[r * w..(r + 1) * w];
@@ -947,7 +1077,10 @@ impl<'a> RowContext<'a> {
                             }
                         }
                         CLASS_SKY => row[i] = self.geo.scene.sky_radiance(),
-                        _ => row[i] = self.shade_exact(j0 + r, i, [top, bot, mid], &mut cursor, missed),
+                        _ => {
+                            counts.exact += 1;
+                            row[i] = self.shade_exact(j0 + r, i, [top, bot, mid], &mut cursor, missed)
+                        }
                     }
                 }
                 if !self.textured {
@@ -964,6 +1097,7 @@ impl<'a> RowContext<'a> {
                 }
             }
         }
+        counts
     }
 
     /// The exact path of a pixel: its corners traced in f64, one sample where they show one

@@ -294,8 +294,8 @@ impl TexturePyramid {
 
     /// Bakes the tiles of `rects` that are not cached (in parallel) and builds the frame's table.
     /// At most `max_table` table entries are used; regions beyond it are left to the exact
-    /// fallback of the lookups.
-    pub(crate) fn prepare(&mut self, scene: &Scene, rects: &[TileRect], max_table: usize) {
+    /// fallback of the lookups. Returns the number of tiles baked.
+    pub(crate) fn prepare(&mut self, scene: &Scene, rects: &[TileRect], max_table: usize) -> usize {
         // window per level
         let mut win = [(i64::MAX, i64::MIN, i64::MAX, i64::MIN); LEVELS];
         for r in rects {
@@ -347,6 +347,7 @@ impl TexturePyramid {
             }
         }
         let baked: Vec<Tile> = wanted.par_iter().map(|(_, key)| bake_tile(scene, key)).collect();
+        let n_baked = baked.len();
         for ((k, key), tile) in wanted.into_iter().zip(baked) {
             let s = self.insert(key, tile);
             self.table[k] = s;
@@ -357,17 +358,20 @@ impl TexturePyramid {
                 *t = MISSING;
             }
         }
+        n_baked
     }
 
-    /// Bakes tiles that lookups of the last frame missed, for the next frames.
-    pub(crate) fn bake_missed(&mut self, scene: &Scene, mut missed: Vec<TileKey>) {
+    /// Bakes tiles that lookups of the last frame missed, for the next frames; returns how many.
+    pub(crate) fn bake_missed(&mut self, scene: &Scene, mut missed: Vec<TileKey>) -> usize {
         missed.sort_unstable();
         missed.dedup();
         missed.retain(|k| !self.index.contains_key(k));
         let baked: Vec<Tile> = missed.par_iter().map(|key| bake_tile(scene, key)).collect();
+        let n = baked.len();
         for (key, tile) in missed.into_iter().zip(baked) {
             self.insert(key, tile);
         }
+        n
     }
 
     /// Inserts a baked tile, evicting the least recently used tile of an earlier frame when the

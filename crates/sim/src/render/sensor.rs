@@ -2,7 +2,7 @@
 //! [`crate::camera`] module docs).
 
 use rayon::prelude::*;
-use touchdown_core::image::GrayImage;
+use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::rng::Rng;
 
 use crate::camera::SimCameraConfig;
@@ -67,28 +67,61 @@ impl Sensor {
     /// Exposes a radiance image (row-major, `width` wide) into `out`; `seed` drives the noise, one
     /// derived stream per row.
     pub fn expose(&self, radiance: &[f32], width: usize, seed: u64, out: &mut GrayImage) {
+        self.expose_window(radiance, width, seed, None, out);
+    }
+
+    /// [`Sensor::expose`] restricted to `window` (clipped to the image; `None`: the whole image):
+    /// pixels outside it are 0 and only the radiance inside it is read. Inside, every pixel is the
+    /// one [`Sensor::expose`] gives: row `j`'s noise stream `Rng::derive(seed, j)` is advanced past
+    /// the `x0` draws of the columns left of the window (one xoshiro step each, ≈ 1 ns) before
+    /// the window's pixels draw theirs, left to right.
+    pub fn expose_window(
+        &self,
+        radiance: &[f32],
+        width: usize,
+        seed: u64,
+        window: Option<PixelRect>,
+        out: &mut GrayImage,
+    ) {
         let height = radiance.len().checked_div(width).unwrap_or(0);
         out.resize(width, height);
+        let full = PixelRect::full(width, height);
+        let win = window.map_or(full, |w| w.intersect(&full));
+        let data = out.data_mut();
+        if win.is_empty() {
+            data.fill(0);
+            return;
+        }
+        let (x0, x1) = (win.x0, win.x1());
+        data[..win.y0 * width].fill(0);
+        data[win.y1() * width..].fill(0);
+        let rows = &mut data[win.y0 * width..win.y1() * width];
+        let src_rows = &radiance[win.y0 * width..win.y1() * width];
         let noisy = self.is_noisy();
-        out.data_mut().par_chunks_mut(width.max(1)).zip(radiance.par_chunks(width.max(1))).enumerate().for_each(
-            |(j, (dst, src))| {
-                if !noisy {
-                    for (d, &l) in dst.iter_mut().zip(src) {
-                        *d = self.encode(l * self.exposure);
-                    }
-                    return;
-                }
-                let mut rng = Rng::derive(seed, j as u64);
-                let fw = self.full_well_e;
-                let read2 = self.read_noise_e * self.read_noise_e;
+        rows.par_chunks_mut(width).zip(src_rows.par_chunks(width)).enumerate().for_each(|(r, (dst, src))| {
+            dst[..x0].fill(0);
+            dst[x1..].fill(0);
+            let (dst, src) = (&mut dst[x0..x1], &src[x0..x1]);
+            if !noisy {
                 for (d, &l) in dst.iter_mut().zip(src) {
-                    let e = (l * self.exposure).clamp(0.0, 1.0) * fw;
-                    let var = if self.shot_noise { e + read2 } else { read2 };
-                    let z = irwin_hall4(rng.next_u64());
-                    *d = self.encode((e + var.sqrt() * z) / fw);
+                    *d = self.encode(l * self.exposure);
                 }
-            },
-        );
+                return;
+            }
+            let mut rng = Rng::derive(seed, (win.y0 + r) as u64);
+            // the draws of the pixels left of the window: the stream is consumed left to right
+            for _ in 0..x0 {
+                rng.next_u64();
+            }
+            let fw = self.full_well_e;
+            let read2 = self.read_noise_e * self.read_noise_e;
+            for (d, &l) in dst.iter_mut().zip(src) {
+                let e = (l * self.exposure).clamp(0.0, 1.0) * fw;
+                let var = if self.shot_noise { e + read2 } else { read2 };
+                let z = irwin_hall4(rng.next_u64());
+                *d = self.encode((e + var.sqrt() * z) / fw);
+            }
+        });
     }
 }
 
