@@ -36,8 +36,18 @@ impl Default for RefineParams {
     }
 }
 
+/// Edge profiles per pixel of side in the last pass (the one whose lines give the corners).
 const SAMPLES_PER_PX: f64 = 2.0;
+/// Most profiles per side in the last pass.
 const MAX_SAMPLES: usize = 48;
+/// Profiles per pixel of side in the earlier passes: they only re-centre the last pass's
+/// profiles, which search ±max(a/2, 1) px around these lines, so a line within a fraction of a
+/// pixel is enough. Measured on bench/aruco (session 3): with at most 16 profiles per side in
+/// the first pass the recall and false positives are unchanged or better (868 vs 866 markers, 0
+/// false positives) and the corner errors the same within the run-to-run spread; 0.5 per px, at
+/// most 12, lost 3 small markers (their decode retry needs good refined corners).
+/// Most profiles per side in the earlier passes.
+const COARSE_MAX_SAMPLES: usize = 16;
 
 /// A line `n · p = d` with unit normal `n`.
 #[derive(Copy, Clone, Debug)]
@@ -138,7 +148,13 @@ pub fn refine_corners(
     // next cell (whose colour is unknown); blurred edges of small markers get what is possible
     let a = (0.5 * cell_px).clamp(1.0, 2.5);
     let mut range = p.search_px.max(a);
-    for _ in 0..p.passes.max(1) {
+    let passes = p.passes.max(1);
+    for pass in 0..passes {
+        let (per_px, max_count) = if pass + 1 == passes {
+            (SAMPLES_PER_PX, MAX_SAMPLES)
+        } else {
+            (COARSE_SAMPLES_PER_PX, COARSE_MAX_SAMPLES)
+        };
         let mut lines = [Line { n: [0.0, 0.0], d: 0.0 }; 4];
         for (side, line) in lines.iter_mut().enumerate() {
             let (p0, p1) = (cur[side], cur[(side + 1) % 4]);
@@ -152,7 +168,7 @@ pub fn refine_corners(
             // stay clear of the corners, where the adjacent side's edge bends the profile
             let margin = (a + 1.0).max(0.5 * cell_px).min(0.25 * len);
             let usable = len - 2.0 * margin;
-            let count = ((usable * SAMPLES_PER_PX).round() as usize).clamp(4, MAX_SAMPLES);
+            let count = ((usable * per_px).round() as usize).clamp(4, max_count);
             pts.clear();
             for k in 0..count {
                 let t = margin + usable * (k as f64 + 0.5) / count as f64;

@@ -140,26 +140,40 @@ fn find_root(parent: &mut [u32], mut i: u32) -> u32 {
 /// Unites the runs of row `cur` with the touching runs of the row above, `prev` (8-connectivity:
 /// pixel ranges [a0, a1) and [b0, b1) touch when a0 ≤ b1 and b0 ≤ a1), counting the touching
 /// pairs in `links`. The smaller index (earlier in raster order) stays the root.
+///
+/// Each run of `cur` is still its own root when it is reached (nothing refers to it yet), so it
+/// is attached to the root of the first run it touches without a union; only its further
+/// touches unite components. Runs are sorted and disjoint in each row, so the runs above that a
+/// run touches are consecutive, and the last of them is the only one the next run can share.
 fn merge_rows(runs: &[Run], parent: &mut [u32], links: &mut [u32], prev: Range<usize>, cur: Range<usize>) {
     let (above, here) = (&runs[prev.clone()], &runs[cur.clone()]);
-    let (mut j, mut i) = (0usize, 0usize);
-    while let (Some(a), Some(b)) = (above.get(j), here.get(i)) {
-        if a.x0 <= b.x1 && b.x0 <= a.x1 {
-            let (ja, ib) = ((prev.start + j) as u32, (cur.start + i) as u32);
-            links[ib as usize] += 1;
-            let ra = find_root(parent, ja);
-            let rb = find_root(parent, ib);
-            if ra < rb {
-                parent[rb as usize] = ra;
-            } else if rb < ra {
-                parent[ra as usize] = rb;
-            }
-        }
-        // advance whichever run ends first
-        if a.x1 < b.x1 {
+    let mut j = 0usize;
+    for (i, b) in here.iter().enumerate() {
+        // skip the runs above that end before b starts (they cannot touch b or a later run)
+        while above.get(j).is_some_and(|a| a.x1 < b.x0) {
             j += 1;
-        } else {
-            i += 1;
+        }
+        let ib = cur.start + i;
+        let mut root = ib as u32;
+        let mut k = j;
+        while let Some(a) = above.get(k) {
+            if a.x0 > b.x1 {
+                break;
+            }
+            let ra = find_root(parent, (prev.start + k) as u32);
+            // root is b itself (index above every run of the row above) or a root already
+            if ra < root {
+                parent[root as usize] = ra;
+                root = ra;
+            } else if ra > root {
+                parent[ra as usize] = root;
+            }
+            k += 1;
+        }
+        links[ib] += (k - j) as u32;
+        // the last run above that b touched may reach the next run of this row too
+        if k > j {
+            j = k - 1;
         }
     }
 }
