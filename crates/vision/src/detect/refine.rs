@@ -46,6 +46,7 @@ const MAX_SAMPLES: usize = 48;
 /// the first pass the recall and false positives are unchanged or better (868 vs 866 markers, 0
 /// false positives) and the corner errors the same within the run-to-run spread; 0.5 per px, at
 /// most 12, lost 3 small markers (their decode retry needs good refined corners).
+const COARSE_SAMPLES_PER_PX: f64 = 2.0;
 /// Most profiles per side in the earlier passes.
 const COARSE_MAX_SAMPLES: usize = 16;
 
