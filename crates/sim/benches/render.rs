@@ -17,7 +17,7 @@ use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::rng::Rng;
 use touchdown_core::{Body, Ned, Pose};
 use touchdown_sim::camera::{SimCamera, SimCameraConfig};
-use touchdown_sim::render::{Renderer, Sensor, ned_from_camera};
+use touchdown_sim::render::{RenderOptions, Renderer, Sensor, TileCache, ned_from_camera};
 use touchdown_sim::scene::{Scene, SceneConfig};
 
 fn vehicle(n: f64, e: f64, d: f64, roll: f64, pitch: f64, yaw: f64) -> Pose<Ned, Body> {
@@ -160,6 +160,36 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
             });
         }
     }
+    g.finish();
+    // a new renderer's first frame (what every hover and flight of an experiment pays): with a
+    // cache of its own it bakes every tile; with a cache shared with a renderer that has rendered
+    // the view (another flight over the same scene) it bakes none
+    let mut g = c.benchmark_group("first_frame_1thread");
+    g.sample_size(10);
+    let pc = ned_from_camera(&cam, &vehicle(0.5, 0.3, -10.0, 1.0, -2.0, 20.0));
+    let shared = TileCache::default();
+    let mut img = GrayImage::default();
+    Renderer::with_tile_cache(&textured, &cam, RenderOptions::default(), &shared)
+        .expect("renderer")
+        .render(&pc, &mut Rng::new(1), &mut img)
+        .expect("render");
+    g.bench_function("down_10m/own_cache", |b| {
+        pool.install(|| {
+            b.iter(|| {
+                let mut r = Renderer::new(&textured, &cam).expect("renderer");
+                r.render(black_box(&pc), &mut Rng::new(1), &mut img).expect("render")
+            })
+        })
+    });
+    g.bench_function("down_10m/shared_cache", |b| {
+        pool.install(|| {
+            b.iter(|| {
+                let mut r =
+                    Renderer::with_tile_cache(&textured, &cam, RenderOptions::default(), &shared).expect("renderer");
+                r.render(black_box(&pc), &mut Rng::new(1), &mut img).expect("render")
+            })
+        })
+    });
     g.finish();
     c.bench_function("renderer_new_640x480", |b| {
         b.iter(|| Renderer::new(black_box(&textured), &cam).expect("renderer"))

@@ -853,6 +853,23 @@ impl Scene {
         }
     }
 
+    /// The ground texture's identity, bit for bit (every parameter and the seed): scenes with the
+    /// same key have the same texture function, so the renderer's baked texture tiles can be
+    /// shared between them.
+    pub(crate) fn texture_key(&self) -> [u64; 7] {
+        // destructured field by field: a new texture parameter must be added here to compile
+        let Texture { textured, mean, contrast, blob_p, crack_w, clutter_p, seed } = self.texture;
+        [
+            textured as u64,
+            mean.to_bits(),
+            contrast.to_bits(),
+            blob_p.to_bits(),
+            crack_w.to_bits(),
+            clutter_p.to_bits(),
+            seed,
+        ]
+    }
+
     /// True when the ground has a procedural texture (false: uniform albedo).
     pub fn is_textured(&self) -> bool {
         self.texture.textured

@@ -69,6 +69,7 @@ mod sensor;
 
 use pyramid::{TexturePyramid, TileCursor, TileKey, TileRect};
 
+pub use pyramid::{DEFAULT_TILE_CAPACITY, TileCache};
 pub use sensor::Sensor;
 
 /// Why a frame cannot be rendered.
@@ -286,8 +287,21 @@ impl Renderer {
         Self::with_options(scene, camera, RenderOptions::default())
     }
 
-    /// A renderer with explicit options.
+    /// A renderer with explicit options and its own tile cache of [`DEFAULT_TILE_CAPACITY`] tiles.
     pub fn with_options(scene: &Scene, camera: &SimCamera, options: RenderOptions) -> Result<Self, RenderError> {
+        Self::with_tile_cache(scene, camera, options, &TileCache::default())
+    }
+
+    /// A renderer whose baked texture tiles live in `cache`, shared with every other renderer
+    /// given the same cache (on any thread): a renderer of a scene with a texture seen before
+    /// starts with its tiles baked. The images are the same as with a cache of its own, bit for
+    /// bit ([`TileCache`]).
+    pub fn with_tile_cache(
+        scene: &Scene,
+        camera: &SimCamera,
+        options: RenderOptions,
+        cache: &TileCache,
+    ) -> Result<Self, RenderError> {
         if !(1..=256).contains(&options.samples) {
             return Err(RenderError::BadSampleCount(options.samples));
         }
@@ -324,7 +338,7 @@ impl Renderer {
             corner_rays,
             center_rays,
             pattern: sample_pattern(options.samples),
-            pyramid: TexturePyramid::new(scene, pyramid::DEFAULT_TILE_CAPACITY),
+            pyramid: TexturePyramid::new(scene, cache.clone()),
             radiance: vec![0.0; w * h],
             accum: vec![0.0; w * h],
             sensor: Sensor::new(camera.config()),
@@ -341,6 +355,10 @@ impl Renderer {
     /// The camera.
     pub fn camera(&self) -> &SimCamera {
         &self.camera
+    }
+    /// The tile cache (a handle: clone it to share it with the next renderer).
+    pub fn tile_cache(&self) -> &TileCache {
+        self.pyramid.cache()
     }
 
     /// Restricts the following renders to `window` (clipped to the image; `None`: the whole

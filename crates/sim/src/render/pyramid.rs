@@ -25,11 +25,14 @@
 //!   interpolated `B` (with the crack noise interpolated: it is smooth at a 4 m scale), a sample
 //!   anywhere else is `B` itself, which is exactly what `T` is where those terms are 0.
 //! - levels are cut into tiles of 64 × 64 texels (plus a one-texel apron shared with the next
-//!   tile, so a bilinear lookup never straddles tiles), baked on first use and kept in a cache
-//!   bounded to [`DEFAULT_TILE_CAPACITY`] tiles (least recently used tiles are dropped).
+//!   tile, so a bilinear lookup never straddles tiles), baked on first use and kept in a
+//!   [`TileCache`] bounded to a number of tiles (least recently used tiles are dropped;
+//!   [`DEFAULT_TILE_CAPACITY`] for a renderer's own cache). A cache can be shared by renderers
+//!   of scenes with the same texture (and by renderers of other textures: tiles are keyed by
+//!   the texture's identity), on any threads.
 //!
-//! Every texel and flag is a pure function of its level and index, so the cache's contents never
-//! change the image: a lookup whose tile is missing evaluates the texels it needs exactly (the
+//! Every texel and flag is a pure function of the texture, its level and index, so the cache's
+//! contents never change the image: a lookup whose tile is missing evaluates the texels it needs exactly (the
 //! same values the tile would hold), takes the sharp-term path (which gives the same value as the
 //! plain path wherever the flags are clear) and records the tile for baking. Images are
 //! therefore bit-identical whatever was rendered before and whatever the thread count.
@@ -39,6 +42,7 @@
 //! fraction of the sensor noise.
 
 use std::collections::HashMap;
+use std::sync::{Arc, Mutex, MutexGuard};
 
 use rayon::prelude::*;
 
@@ -54,9 +58,12 @@ const STRIDE: usize = TILE as usize + 1;
 const FP0_M: f64 = 1.0 / 16384.0;
 /// Texel spacing over the level's footprint.
 const TEXEL_PER_FP: f64 = 0.5;
-/// Default bound of the tile cache (tiles of 65 × 65 texels of 4 f32, ≈ 68 kB each: ≈ 140 MB;
-/// a frame at 20 m needs ≈ 500–600, a tilted one up to ≈ 1100).
+/// Default bound of a renderer's own tile cache (tiles of 65 × 65 texels of 4 f32, ≈ 68 kB each,
+/// [`TileCache::TILE_BYTES`]: ≈ 140 MB; a frame at 20 m needs ≈ 500–600, a tilted one up to
+/// ≈ 1100).
 pub const DEFAULT_TILE_CAPACITY: usize = 2048;
+/// Smallest accepted cache bound (tiles).
+const MIN_TILE_CAPACITY: usize = 64;
 /// Texels along a side of a flag block.
 const BLOCK: i64 = 8;
 /// Table entry of a tile that is not baked.
@@ -133,11 +140,129 @@ fn level_octaves(l: usize) -> LevelOctaves {
     o
 }
 
-#[derive(Clone)]
-struct Slot {
-    key: TileKey,
-    tile: Tile,
+/// The identity of a ground texture ([`Scene`]'s texture parameters and seed, bit for bit).
+type TextureKey = [u64; 7];
+
+/// A cached tile and when it was last used (the store's clock).
+struct Entry {
+    tile: Arc<Tile>,
     last_used: u64,
+}
+
+/// What a [`TileCache`] holds.
+struct Store {
+    map: HashMap<(TextureKey, TileKey), Entry>,
+    capacity: usize,
+    /// Advanced by every frame preparation of every renderer using the store.
+    clock: u64,
+}
+
+impl Store {
+    /// The tile of `key`, marked used now.
+    fn get(&mut self, texture: &TextureKey, key: &TileKey) -> Option<Arc<Tile>> {
+        let clock = self.clock;
+        self.map.get_mut(&(*texture, *key)).map(|e| {
+            e.last_used = clock;
+            Arc::clone(&e.tile)
+        })
+    }
+
+    /// Stores a baked tile (keeping one another renderer stored meanwhile: the same values) and
+    /// returns the stored one.
+    fn insert(&mut self, texture: &TextureKey, key: TileKey, tile: Tile) -> Arc<Tile> {
+        let clock = self.clock;
+        let e = self.map.entry((*texture, key)).or_insert_with(|| Entry { tile: Arc::new(tile), last_used: clock });
+        e.last_used = clock;
+        Arc::clone(&e.tile)
+    }
+
+    /// Drops the least recently used tiles (ties by key) down to 7/8 of the capacity when the
+    /// store holds more than the capacity, so that evictions come in batches.
+    fn evict(&mut self) {
+        if self.map.len() <= self.capacity {
+            return;
+        }
+        let target = self.capacity - self.capacity / 8;
+        let mut ages: Vec<(u64, TextureKey, TileKey)> =
+            self.map.iter().map(|((t, k), e)| (e.last_used, *t, *k)).collect();
+        let drop = ages.len() - target;
+        ages.select_nth_unstable(drop - 1);
+        for (_, t, k) in &ages[..drop] {
+            self.map.remove(&(*t, *k));
+        }
+    }
+}
+
+/// A bounded store of baked texture tiles that renderers can share: cloning the handle shares
+/// the store, and it is safe to use from renderers on several threads at once (one lock taken
+/// twice per frame, never while baking).
+///
+/// Tiles are keyed by the texture's identity (every texture parameter and the seed) and the
+/// tile's level and index; a tile's values are a pure function of that key, so images never
+/// depend on what the cache holds, which renderer baked a tile, or in which order renderers ran
+/// (same seed → bit-identical images, whatever the thread count and whatever else shares the
+/// cache).
+///
+/// Memory: the store keeps at most `capacity` tiles of [`TileCache::TILE_BYTES`] each (the least
+/// recently used are dropped beyond it, in batches down to 7/8 of it). A renderer also holds
+/// the tiles of its current frame (at most `capacity`); those are the store's own unless the
+/// store dropped them meanwhile because other renderers needed more than `capacity` tiles
+/// between two of its frames, so the total stays `capacity` tiles plus, in that over-subscribed
+/// case only, up to one frame's tiles per renderer.
+#[derive(Clone)]
+pub struct TileCache {
+    store: Arc<Mutex<Store>>,
+}
+
+impl std::fmt::Debug for TileCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TileCache").field("tiles", &self.len()).field("capacity", &self.capacity()).finish()
+    }
+}
+
+impl Default for TileCache {
+    /// A cache of [`DEFAULT_TILE_CAPACITY`] tiles.
+    fn default() -> Self {
+        Self::new(DEFAULT_TILE_CAPACITY)
+    }
+}
+
+impl TileCache {
+    /// Bytes of one baked tile (its texels; the map entry adds ≈ 100 bytes).
+    pub const TILE_BYTES: usize = 2 * STRIDE * STRIDE * std::mem::size_of::<[f32; 2]>();
+
+    /// An empty cache bounded to `capacity_tiles` tiles (at least 64).
+    pub fn new(capacity_tiles: usize) -> Self {
+        let capacity = capacity_tiles.max(MIN_TILE_CAPACITY);
+        Self { store: Arc::new(Mutex::new(Store { map: HashMap::new(), capacity, clock: 0 })) }
+    }
+
+    /// The store, locked (a panic elsewhere while it was held leaves consistent data: every
+    /// update is a single map operation).
+    fn lock(&self) -> MutexGuard<'_, Store> {
+        self.store.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Tiles held now.
+    pub fn len(&self) -> usize {
+        self.lock().map.len()
+    }
+    /// True when no tile is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The bound (tiles).
+    pub fn capacity(&self) -> usize {
+        self.lock().capacity
+    }
+    /// Bytes of the tiles held now (≈ `len() · TILE_BYTES`).
+    pub fn memory_bytes(&self) -> usize {
+        self.len() * Self::TILE_BYTES
+    }
+    /// True when `self` and `other` are handles to the same store.
+    pub fn same_store(&self, other: &TileCache) -> bool {
+        Arc::ptr_eq(&self.store, &other.store)
+    }
 }
 
 /// Per-frame view of one level: the anchor that keeps f32 coordinates small, and the window of
@@ -167,12 +292,14 @@ struct LevelView {
     fp_limit: f32,
 }
 
-/// The texture pyramid: tile cache plus the current frame's lookup table.
+/// The texture pyramid: the (maybe shared) tile cache plus the current frame's tiles and lookup
+/// table.
 #[derive(Clone)]
 pub(crate) struct TexturePyramid {
-    slots: Vec<Slot>,
-    index: HashMap<TileKey, u32>,
-    capacity: usize,
+    cache: TileCache,
+    texture: TextureKey,
+    /// The tiles of the current frame; `table` entries index it.
+    frame_tiles: Vec<Arc<Tile>>,
     /// The crack's reach in noise units is `w + max(per_fp·fp, w/2)` (`Scene`'s crack
     /// parameters `(w, per_fp)`), when the texture has cracks.
     crack: Option<(f32, f32)>,
@@ -186,8 +313,8 @@ pub(crate) struct TexturePyramid {
 impl std::fmt::Debug for TexturePyramid {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("TexturePyramid")
-            .field("tiles", &self.slots.len())
-            .field("capacity", &self.capacity)
+            .field("frame_tiles", &self.frame_tiles.len())
+            .field("cache", &self.cache)
             .field("frame", &self.frame)
             .finish()
     }
@@ -230,12 +357,12 @@ pub(crate) struct TileRect {
 }
 
 impl TexturePyramid {
-    /// An empty pyramid of the texture of `scene`, bounded to `capacity` tiles.
-    pub(crate) fn new(scene: &Scene, capacity: usize) -> Self {
+    /// A pyramid of the texture of `scene` whose tiles live in `cache`.
+    pub(crate) fn new(scene: &Scene, cache: TileCache) -> Self {
         Self {
-            slots: Vec::new(),
-            index: HashMap::new(),
-            capacity: capacity.max(64),
+            cache,
+            texture: scene.texture_key(),
+            frame_tiles: Vec::new(),
             crack: scene.texture_crack_params().map(|(w, k)| (w as f32, k as f32)),
             frame: 0,
             origin_ne: [0.0; 2],
@@ -244,10 +371,15 @@ impl TexturePyramid {
         }
     }
 
-    /// Tiles currently baked.
+    /// Tiles currently cached.
     #[cfg(test)]
     pub(crate) fn tiles(&self) -> usize {
-        self.slots.len()
+        self.cache.len()
+    }
+
+    /// The tile cache.
+    pub(crate) fn cache(&self) -> &TileCache {
+        &self.cache
     }
 
     /// Starts a frame whose ground coordinates are given relative to the ground point
@@ -318,41 +450,56 @@ impl TexturePyramid {
         }
         self.table.clear();
         self.table.resize(base, MISSING);
-        // mark what is needed: cached tiles get their slot, others are collected for baking
+        self.frame_tiles.clear();
+        // mark what is needed: cached tiles get their place in the frame, others are collected
+        // for baking (at most `capacity` tiles in a frame; the rest fall back to exact texels)
         let mut wanted: Vec<(usize, TileKey)> = Vec::new();
-        for r in rects {
-            let lv = self.levels[r.level];
-            if lv.tw == 0 {
-                continue;
-            }
-            for i in r.i0..=r.i1 {
-                for j in r.j0..=r.j1 {
-                    let k = lv.base + ((i - lv.t0i) * lv.th + (j - lv.t0j)) as usize;
-                    if self.table.get(k) != Some(&MISSING) {
-                        continue;
-                    }
-                    let key = TileKey { level: r.level as u8, ti: lv.anchor_i + i, tj: lv.anchor_j + j };
-                    match self.index.get(&key) {
-                        Some(&s) => {
-                            self.table[k] = s;
-                            self.slots[s as usize].last_used = self.frame;
+        let capacity = {
+            let mut store = self.cache.lock();
+            store.clock += 1;
+            let capacity = store.capacity;
+            for r in rects {
+                let lv = self.levels[r.level];
+                if lv.tw == 0 {
+                    continue;
+                }
+                for i in r.i0..=r.i1 {
+                    for j in r.j0..=r.j1 {
+                        let k = lv.base + ((i - lv.t0i) * lv.th + (j - lv.t0j)) as usize;
+                        if self.table.get(k) != Some(&MISSING) || self.frame_tiles.len() + wanted.len() >= capacity {
+                            continue;
                         }
-                        None => {
-                            // placeholder so that the tile is collected once
-                            self.table[k] = MISSING - 1;
-                            wanted.push((k, key));
+                        let key = TileKey { level: r.level as u8, ti: lv.anchor_i + i, tj: lv.anchor_j + j };
+                        match store.get(&self.texture, &key) {
+                            Some(tile) => {
+                                self.table[k] = self.frame_tiles.len() as u32;
+                                self.frame_tiles.push(tile);
+                            }
+                            None => {
+                                // placeholder so that the tile is collected once
+                                self.table[k] = MISSING - 1;
+                                wanted.push((k, key));
+                            }
                         }
                     }
                 }
             }
-        }
+            capacity
+        };
+        // baked without the lock: other renderers go on meanwhile
         let baked: Vec<Tile> = wanted.par_iter().map(|(_, key)| bake_tile(scene, key)).collect();
         let n_baked = baked.len();
-        for ((k, key), tile) in wanted.into_iter().zip(baked) {
-            let s = self.insert(key, tile);
-            self.table[k] = s;
+        if n_baked > 0 {
+            let mut store = self.cache.lock();
+            for ((k, key), tile) in wanted.into_iter().zip(baked) {
+                let tile = store.insert(&self.texture, key, tile);
+                self.table[k] = self.frame_tiles.len() as u32;
+                self.frame_tiles.push(tile);
+            }
+            store.evict();
         }
-        // anything not baked (cache full of this frame's tiles) stays missing
+        debug_assert!(self.frame_tiles.len() <= capacity);
+        // anything not collected stays missing
         for t in self.table.iter_mut() {
             if *t == MISSING - 1 {
                 *t = MISSING;
@@ -365,43 +512,20 @@ impl TexturePyramid {
     pub(crate) fn bake_missed(&mut self, scene: &Scene, mut missed: Vec<TileKey>) -> usize {
         missed.sort_unstable();
         missed.dedup();
-        missed.retain(|k| !self.index.contains_key(k));
+        {
+            let store = self.cache.lock();
+            missed.retain(|k| !store.map.contains_key(&(self.texture, *k)));
+        }
         let baked: Vec<Tile> = missed.par_iter().map(|key| bake_tile(scene, key)).collect();
         let n = baked.len();
-        for (key, tile) in missed.into_iter().zip(baked) {
-            self.insert(key, tile);
+        if n > 0 {
+            let mut store = self.cache.lock();
+            for (key, tile) in missed.into_iter().zip(baked) {
+                store.insert(&self.texture, key, tile);
+            }
+            store.evict();
         }
         n
-    }
-
-    /// Inserts a baked tile, evicting the least recently used tile of an earlier frame when the
-    /// cache is full; returns its slot (or `MISSING` when every slot is in use by this frame).
-    fn insert(&mut self, key: TileKey, tile: Tile) -> u32 {
-        let slot = Slot { key, tile, last_used: self.frame };
-        if self.slots.len() < self.capacity {
-            self.slots.push(slot);
-            let s = (self.slots.len() - 1) as u32;
-            self.index.insert(key, s);
-            return s;
-        }
-        // least recently used, ties by key: deterministic (and the image does not depend on it)
-        let victim = self
-            .slots
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.last_used < self.frame)
-            .min_by_key(|(_, s)| (s.last_used, s.key))
-            .map(|(i, _)| i);
-        match victim {
-            Some(v) => {
-                let old = self.slots[v].key;
-                self.index.remove(&old);
-                self.slots[v] = slot;
-                self.index.insert(key, v as u32);
-                v as u32
-            }
-            None => MISSING,
-        }
     }
 
     /// The texture at the ground point `(rel_n, rel_e)` (relative to the frame's origin, m) for a
@@ -447,7 +571,7 @@ impl TexturePyramid {
             if di >= 0 && di < lv.tw && dj >= 0 && dj < lv.th {
                 let s = self.table.get(lv.base + (di * lv.th + dj) as usize).copied().unwrap_or(MISSING);
                 if s != MISSING {
-                    tile = self.slots.get(s as usize).map(|s| &s.tile);
+                    tile = self.frame_tiles.get(s as usize).map(|t| &**t);
                 }
             }
             *cursor = TileCursor { level: l, ti, tj, tile };
@@ -700,7 +824,7 @@ mod tests {
             let (n, e) = (gi as f64 * s, gj as f64 * s);
             for fp in [1.0, 1.3, 1.77, 1.99] {
                 let fp = (level_fp_m(l) * fp) as f32;
-                let mut p = TexturePyramid::new(&scene, 64);
+                let mut p = TexturePyramid::new(&scene, TileCache::new(64));
                 p.begin_frame([n, e]);
                 p.prepare(&scene, &[], 0);
                 let v = p.sample(&scene, 0.0, 0.0, fp, &mut TileCursor::new(), &mut missed);
@@ -716,10 +840,10 @@ mod tests {
     fn baked_and_fallback_lookups_agree() {
         let scene = Scene::new(&SceneConfig::default(), 3).unwrap();
         let origin = [12.3, -45.6];
-        let mut cold = TexturePyramid::new(&scene, 256);
+        let mut cold = TexturePyramid::new(&scene, TileCache::new(256));
         cold.begin_frame(origin);
         cold.prepare(&scene, &[], 1 << 20);
-        let mut warm = TexturePyramid::new(&scene, 256);
+        let mut warm = TexturePyramid::new(&scene, TileCache::new(256));
         warm.begin_frame(origin);
         let rects: Vec<TileRect> = (8..11).map(|l| warm.tile_rect(l, -3.0, 3.0, -2.0, 2.0)).collect();
         // footprints 0.02–0.05 m: levels 8 and 9
@@ -741,7 +865,7 @@ mod tests {
     #[test]
     fn the_cache_is_bounded() {
         let scene = Scene::new(&SceneConfig::default(), 3).unwrap();
-        let mut p = TexturePyramid::new(&scene, 64);
+        let mut p = TexturePyramid::new(&scene, TileCache::new(64));
         for f in 0..4 {
             p.begin_frame([f as f64 * 100.0, 0.0]);
             let r = p.tile_rect(6, -1.0, 1.0, -1.0, 1.0);
