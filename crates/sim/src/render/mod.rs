@@ -251,6 +251,9 @@ pub struct RenderStats {
     pub pixels_exact: usize,
     /// Texture tiles this renderer baked (before the pixel pass and after it for missed lookups).
     pub tiles_baked: usize,
+    /// Texture lookups whose tile was not in the frame's table and that took the exact fallback
+    /// (four texels evaluated; same value, ≈ 4× the cost).
+    pub texture_fallbacks: usize,
 }
 
 /// Largest spacing (px) of image motion between two motion-blur sub-frames: finer than the
@@ -634,6 +637,7 @@ impl Renderer {
         self.stats.pixels_exact += counts.exact;
         // 3. tiles the lookups missed (rare: slivers between the pre-pass samples) are baked for
         //    the next frames; this frame already used their exact values
+        self.stats.texture_fallbacks += missed.len();
         if !missed.is_empty() {
             self.stats.tiles_baked += self.pyramid.bake_missed(&self.scene, missed);
         }
