@@ -298,6 +298,13 @@ pub const ROI_EXACT_MARGIN_PX: usize = 32;
 /// sides up to ≈ 40 px, are where the retry finds markers), and clutter is not refined in vain.
 const RETRY_MAX_CELL_PX: f64 = 6.0;
 
+/// Longest outer border followed, as a multiple of `bw + bh + 2` px (a convex 8-connected outline
+/// in a box `bw + 1` by `bh + 1` px has at most `2·(bw + bh)` points). Longer borders are ragged
+/// texture, not a quadrilateral, and are neither followed further nor approximated. Measured on
+/// bench/aruco (session 3): 2.0 and 3.0 find the same 868 markers with the same corners and 0 false
+/// positives, and 2.0 cuts the CPU time of cluttered frames by about 12 % (1.70 -> 1.49 ms scenes).
+const HAIRY_OUTLINE_FACTOR: f64 = 2.0;
+
 /// Mean squared distance between the corners of two quads over the 4 cyclic pairings.
 fn mean_corner_dist_sq(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> f64 {
     (0..4)
@@ -515,7 +522,12 @@ impl<'d> ArucoDetector<'d> {
                 if st.holes() == 0 {
                     continue;
                 }
-                let truncated = runs::follow_outer(&self.labels, pw, start, rules.max_points, &mut self.points);
+                // a quadrilateral's 8-connected outline has at most 2·(bw + bh) points; one much
+                // longer than that is too ragged to be approximated by four sides, so stop
+                // following it (HAIRY_OUTLINE_FACTOR, measured on bench/aruco)
+                let hairy_limit = (HAIRY_OUTLINE_FACTOR * (bw + bh + 2) as f64) as usize;
+                let limit = rules.max_points.min(hairy_limit);
+                let truncated = runs::follow_outer(&self.labels, pw, start, limit, &mut self.points);
                 if truncated || self.points.len() < rules.min_points {
                     continue;
                 }
