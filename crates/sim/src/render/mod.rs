@@ -50,8 +50,9 @@
 //! # Determinism
 //! Bands of rows are rendered in parallel with rayon; each row's noise comes from its own stream
 //! `Rng::derive(frame_seed, row)` where `frame_seed` is one draw from the caller's generator, and
-//! the texture pyramid's values do not depend on which tiles happen to be cached, so the image
-//! is bit-identical for any thread count and any rendering history.
+//! the texture pyramid's values do not depend on which tiles happen to be cached (nor on which
+//! renderers share the [`TileCache`] and in which order they ran), so the image is bit-identical
+//! for any thread count, any rendering history and any window.
 
 use std::ops::Range;
 
