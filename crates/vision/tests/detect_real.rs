@@ -4,8 +4,10 @@
 //! the same ids. Corners: the issue asks for agreement with OpenCV within 0.5 px; measured, our
 //! corners differ from OpenCV SUBPIX's by 0.34–0.63 px (median per photo), and on the flat
 //! 5×7 grid board our corners fit the board plane with an RMS residual of 0.37 px against
-//! OpenCV SUBPIX's 0.63 px, i.e. the disagreement is mostly OpenCV's error. The tests check the
-//! ids exactly, bound the disagreement, and check the board-plane residual against OpenCV's.
+//! OpenCV SUBPIX's 0.63 px, and on the five ChArUco photos (undistorted through the camera calibrated
+//! from their chessboard corners) ours fit the board's known layout with 0.34–0.57 px RMS against
+//! SUBPIX's 0.76–0.94 px, i.e. the disagreement is mostly OpenCV's error. The tests check the ids
+//! exactly, bound the disagreement, and check both board residuals against OpenCV's.
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -225,4 +227,113 @@ fn no_systematic_offset_from_opencv_subpix() {
         // outward 0.25–0.35 px measured; (0, 0.5) excludes both "ours inward" and a half-pixel slip
         assert!(b > 0.0 && b < 0.5, "{file}: outward offset {b:+.3} px");
     }
+}
+
+/// Board-frame corners (in marker sides) of marker `id` of OpenCV's 5×7 ChArUco tutorial board
+/// (squareLength 0.04 m, markerLength 0.02 m: a square is 2 marker sides, the marker centred in
+/// it): markers sit in the squares with row + col odd, ids in row-major order (checked against
+/// `cv2.aruco.CharucoBoard((5, 7), 0.04, 0.02, DICT_6X6_250).getObjPoints()` on 2026-12-12).
+fn charuco_marker(id: u32) -> Option<[[f64; 2]; 4]> {
+    let mut k = 0;
+    for row in 0..7u32 {
+        for col in 0..5u32 {
+            if (row + col) % 2 == 1 {
+                if k == id {
+                    let (x0, y0) = (col as f64 * 2.0 + 0.5, row as f64 * 2.0 + 0.5);
+                    return Some([[x0, y0], [x0 + 1.0, y0], [x0 + 1.0, y0 + 1.0], [x0, y0 + 1.0]]);
+                }
+                k += 1;
+            }
+        }
+    }
+    None
+}
+
+/// RMS residual (ideal px) of the best plane homography from the ChArUco board layout to the
+/// corners undistorted through `camera` (normalised coordinates scaled by fx, fy).
+fn charuco_residual(markers: &[(u32, [[f64; 2]; 4])], camera: &touchdown_vision::camera::CameraModel) -> f64 {
+    use touchdown_vision::detect::homography::Homography;
+    let (fx, fy) = (camera.fx, camera.fy);
+    let (mut from, mut to) = (Vec::new(), Vec::new());
+    for (id, c) in markers {
+        let Some(obj) = charuco_marker(*id) else { continue };
+        for (o, p) in obj.iter().zip(c) {
+            let n = camera.undistort_pixel(*p).expect("undistort");
+            from.push(*o);
+            to.push([n[0] * fx, n[1] * fy]);
+        }
+    }
+    let h = Homography::from_pairs(&from, &to).expect("homography");
+    let ss: f64 = from
+        .iter()
+        .zip(&to)
+        .map(|(f, t)| {
+            let p = h.apply(*f).unwrap_or([f64::NAN, f64::NAN]);
+            (p[0] - t[0]).powi(2) + (p[1] - t[1]).powi(2)
+        })
+        .sum();
+    (ss / from.len() as f64).sqrt()
+}
+
+/// Objective accuracy on the five ChArUco photos: the marker corners of the flat board, undistorted
+/// through the camera calibrated from these photos (tests/data/pose/ippe_real.json, a calibration
+/// from the chessboard corners, which does not depend on any marker-corner refinement), must fit
+/// the board's known layout by one homography. The corners that fit it better are the more
+/// accurate ones.
+#[test]
+fn charuco_corners_fit_the_known_board_better_than_opencv_subpix() {
+    let fixture: Value =
+        serde_json::from_str(&std::fs::read_to_string(data("opencv_detections.json")).expect("fixture")).expect("json");
+    let pose: Value = serde_json::from_str(include_str!("data/pose/ippe_real.json")).expect("json");
+    let cam = &pose["camera"];
+    let f = |k: &str| cam[k].as_f64().expect("camera field");
+    let d: Vec<f64> = cam["dist"].as_array().expect("dist").iter().map(|x| x.as_f64().expect("f64")).collect();
+    let camera = touchdown_vision::camera::CameraModel::new(
+        f("fx"),
+        f("fy"),
+        f("cx"),
+        f("cy"),
+        [d[0], d[1], d[2], d[3], d[4]],
+        640,
+        480,
+    )
+    .expect("camera");
+    let dict = Dictionary::predefined("6x6_250").expect("dictionary");
+    let mut det = ArucoDetector::new(dict, DetectorParams::default()).expect("detector");
+    let (mut sum_ours, mut sum_sub) = (0.0, 0.0);
+    for file in [
+        "opencv_charuco_5x7_6x6_250.jpg",
+        "opencv_charuco_5x7_6x6_250_calib_00.jpg",
+        "opencv_charuco_5x7_6x6_250_calib_02.jpg",
+        "opencv_charuco_5x7_6x6_250_calib_03.jpg",
+        "opencv_charuco_5x7_6x6_250_occluded.jpg",
+    ] {
+        let img = load_gray(file);
+        let ours: Vec<(u32, [[f64; 2]; 4])> =
+            det.detect(&img).expect("detect").iter().map(|m| (m.id, m.corners_px)).collect();
+        let rec = &fixture["photos"][file];
+        let theirs = |k: &str| -> Vec<(u32, [[f64; 2]; 4])> {
+            rec[k]
+                .as_array()
+                .expect("list")
+                .iter()
+                .map(|m| (m["id"].as_u64().expect("id") as u32, corners(&m["corners"])))
+                .collect()
+        };
+        let (r_ours, r_sub, r_none) = (
+            charuco_residual(&ours, &camera),
+            charuco_residual(&theirs("subpix"), &camera),
+            charuco_residual(&theirs("none"), &camera),
+        );
+        eprintln!(
+            "{file}: {} markers, board RMS residual ours {r_ours:.3} px, OpenCV SUBPIX {r_sub:.3}, NONE {r_none:.3}",
+            ours.len()
+        );
+        assert!(ours.len() >= 13, "{file}: {} markers", ours.len());
+        // measured 0.34–0.57 px vs 0.76–0.94 px: require a clear margin, not a tie (as for the grid board)
+        assert!(r_ours < 0.8 * r_sub, "{file}: ours {r_ours:.3} px vs OpenCV SUBPIX {r_sub:.3} px");
+        sum_ours += r_ours;
+        sum_sub += r_sub;
+    }
+    eprintln!("mean board residual: ours {:.3} px, OpenCV SUBPIX {:.3} px", sum_ours / 5.0, sum_sub / 5.0);
 }
