@@ -21,12 +21,31 @@
 //!
 //! Where IPPE is unambiguous the right pose both reprojects best and lies near the prior, so the
 //! two rules agree; they differ only where the image alone cannot decide.
+//!
+//! # Tracking window (sensor windowing)
+//! Once the helipad has been seen, the front end only needs the pixels around it in the next
+//! frame. With tracking on ([`ArucoFront::with_roi_tracking`], a marker id to track) the front end
+//! asks ([`MarkerFront::next_roi`]) for the window around the tracked marker's corners
+//! ([`PixelRect::around_points`]) grown by [`ROI_EXACT_MARGIN_PX`] plus an allowance for the
+//! image motion until the next frame ([`motion_allowance_px`]), and detects
+//! ([`ArucoDetector::detect_in`]) in the window the frame holds ([`Frame::roi`]) ∩ the window it
+//! asked for. The detector's result in a window is bit-identical to the whole image's for a marker
+//! at least [`ROI_EXACT_MARGIN_PX`] inside it, so as long as the marker moves less than the
+//! allowance between two frames, tracking changes the cost, not the result.
+//!
+//! - **Which marker**: the one id given (the helipad's, `landing.estimator.marker_id`): the front
+//!   end knows the dictionary, not the target, and the estimator uses that id only. Other markers
+//!   of the dictionary are seen while they lie in the window, and missed outside it.
+//! - **Lost track**: after a frame in which the tracked marker was not found, the next request is
+//!   the whole image (re-acquisition): a lost track costs one frame.
+//! - **Off** (the default of [`ArucoFront::new`], the paper's behaviour): every frame is searched
+//!   whole (within [`Frame::roi`], when a source exposes a window anyway).
 
 use serde::{Deserialize, Serialize};
-use touchdown_core::image::GrayImage;
-use touchdown_core::messages::MarkerObservation;
+use touchdown_core::image::{GrayImage, PixelRect};
+use touchdown_core::messages::{Frame, MarkerObservation};
 use touchdown_vision::camera::CameraModel;
-use touchdown_vision::detect::{ArucoDetector, DetectorParams};
+use touchdown_vision::detect::{ArucoDetector, DetectorParams, ROI_EXACT_MARGIN_PX};
 use touchdown_vision::dictionary::Dictionary;
 use touchdown_vision::pose::{PlanarPose, SquarePose, solve_square};
 
@@ -91,6 +110,27 @@ impl PoseSelection {
     }
 }
 
+/// Floor (px) of the image-motion allowance of the tracking window ([`motion_allowance_px`]).
+pub const TRACK_MOTION_FLOOR_PX: f64 = 24.0;
+
+/// Image-motion allowance per pixel of marker side ([`motion_allowance_px`]).
+pub const TRACK_MOTION_PER_SIDE: f64 = 0.25;
+
+/// How far (px) the tracked marker may move in the image between two frames with the tracking
+/// window still holding it [`ROI_EXACT_MARGIN_PX`] inside (so that detection in the window is
+/// exact): `max(TRACK_MOTION_FLOOR_PX, TRACK_MOTION_PER_SIDE · side_px)` for a marker of
+/// `side_px` (its longest side in the image).
+///
+/// Two causes move the pad in the image between frames at 20 Hz: a rotation of the camera moves
+/// every pixel by about `f · ω · Δt` whatever the distance (the floor), and the vehicle's motion
+/// relative to the pad scales the pad's image with its size (the proportional term: a descent at
+/// speed `v` from height `h` grows a side `s` by `s · v · Δt / h`, a horizontal speed moves it by
+/// `s · v · Δt / L` for a marker of side `L`). Measured on default seed-1 `sim land` flights
+/// (640 × 480, 20 Hz, tracking off): see ARCHITECTURE.md "Tracking window".
+pub fn motion_allowance_px(side_px: f64) -> f64 {
+    if side_px.is_finite() { TRACK_MOTION_FLOOR_PX.max(TRACK_MOTION_PER_SIDE * side_px) } else { TRACK_MOTION_FLOOR_PX }
+}
+
 /// Detection + pose with the workspace's own detector and IPPE solver.
 #[derive(Debug)]
 pub struct ArucoFront {
@@ -98,6 +138,10 @@ pub struct ArucoFront {
     camera: CameraModel,
     marker_size_m: f64,
     selection: PoseSelection,
+    /// The marker id followed by the tracking window; `None`: tracking off.
+    track_id: Option<u32>,
+    /// The window asked for the next frame (`None`: the whole image) and the image size it is for.
+    next_window: Option<(PixelRect, [usize; 2])>,
     /// Markers whose pose failed (degenerate corners...), counted for diagnostics.
     pose_failures: u64,
     /// Markers for which the prior chose IPPE's alternative over its `best`.
@@ -126,6 +170,8 @@ impl ArucoFront {
             camera,
             marker_size_m,
             selection: PoseSelection::default(),
+            track_id: None,
+            next_window: None,
             pose_failures: 0,
             prior_overrides: 0,
             prior_conflicts: 0,
@@ -140,6 +186,17 @@ impl ArucoFront {
     /// The pose selection rule.
     pub fn pose_selection(&self) -> PoseSelection {
         self.selection
+    }
+    /// The same front end tracking marker `track_id` in a window (see the module docs, "Tracking
+    /// window"); `None`: tracking off, every frame searched whole (the default).
+    pub fn with_roi_tracking(mut self, track_id: Option<u32>) -> Self {
+        self.track_id = track_id;
+        self.next_window = None;
+        self
+    }
+    /// The marker id tracked in a window, `None` when tracking is off.
+    pub fn roi_tracking(&self) -> Option<u32> {
+        self.track_id
     }
     /// Markers identified whose pose could not be solved, so far.
     pub fn pose_failures(&self) -> u64 {
@@ -156,14 +213,32 @@ impl ArucoFront {
     }
 }
 
-impl MarkerFront for ArucoFront {
-    fn observe(&mut self, image: &GrayImage, prior: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError> {
-        if image.width() == 0 || image.height() == 0 {
+impl ArucoFront {
+    /// Detection in `window` of `image`, pose of each identified marker, and the tracking window
+    /// for the next frame.
+    fn observe_in(
+        &mut self,
+        image: &GrayImage,
+        window: PixelRect,
+        prior: &ViewPrior,
+    ) -> Result<Vec<MarkerObservation>, FrontError> {
+        let (w, h) = (image.width(), image.height());
+        self.next_window = None;
+        if w == 0 || h == 0 || window.is_empty() {
             return Ok(Vec::new());
         }
-        let markers = self.detector.detect(image).map_err(|e| FrontError(e.to_string()))?;
+        let markers = self.detector.detect_in(image, window).map_err(|e| FrontError(e.to_string()))?;
+        let mut tracked: Vec<[f64; 2]> = Vec::new();
+        let mut side_px: f64 = 0.0;
         let mut out = Vec::with_capacity(markers.len());
         for m in markers {
+            if Some(m.id) == self.track_id {
+                tracked.extend_from_slice(&m.corners_px);
+                for k in 0..4 {
+                    let (a, b) = (m.corners_px[k], m.corners_px[(k + 1) % 4]);
+                    side_px = side_px.max((a[0] - b[0]).hypot(a[1] - b[1]));
+                }
+            }
             match solve_square(&m.corners_px, self.marker_size_m, &self.camera) {
                 Ok(p) => {
                     let (chosen, conflict) = self.selection.choose(&p, prior);
@@ -186,7 +261,41 @@ impl MarkerFront for ArucoFront {
                 Err(_) => self.pose_failures += 1,
             }
         }
+        if !tracked.is_empty() {
+            let margin_px = ROI_EXACT_MARGIN_PX as f64 + motion_allowance_px(side_px);
+            let next = PixelRect::around_points(&tracked, margin_px, w, h);
+            // a window as large as the image is no window
+            if !next.is_empty() && next != PixelRect::full(w, h) {
+                self.next_window = Some((next, [w, h]));
+            }
+        }
         Ok(out)
+    }
+}
+
+impl MarkerFront for ArucoFront {
+    /// The whole image (a tracking front end still updates its window from what it finds).
+    fn observe(&mut self, image: &GrayImage, prior: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError> {
+        self.observe_in(image, PixelRect::full(image.width(), image.height()), prior)
+    }
+
+    /// The window the frame holds ([`Frame::roi`], the whole image when `None`) ∩ the window this
+    /// front end asked for ([`MarkerFront::next_roi`], when tracking and the frame has the size
+    /// it was asked for).
+    fn observe_frame(&mut self, frame: &Frame, prior: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError> {
+        let size = [frame.image.width(), frame.image.height()];
+        let full = PixelRect::full(size[0], size[1]);
+        let mut window = frame.roi.map_or(full, |r| r.intersect(&full));
+        if let Some((asked, asked_size)) = self.next_window
+            && asked_size == size
+        {
+            window = window.intersect(&asked);
+        }
+        self.observe_in(&frame.image, window, prior)
+    }
+
+    fn next_roi(&self) -> Option<PixelRect> {
+        self.next_window.map(|(r, _)| r)
     }
 }
 

@@ -204,7 +204,7 @@ impl Mission {
                 // same condition as `needs_images`
                 if !s.phase().is_some_and(|p| p.is_final()) {
                     let prior = ViewPrior { ground_normal_camera: self.estimator.ground_normal_camera(frame.t_s) };
-                    match front.observe(&frame.image, &prior) {
+                    match front.observe_frame(frame, &prior) {
                         Ok(obs) => report.observations = obs,
                         Err(e) => report.problem = Some(e.to_string()),
                     }
@@ -245,7 +245,9 @@ impl Mission {
 }
 
 /// Flies `mission` over `frames` until it ends or `max_duration_s` of frame time passed since the
-/// first frame. `observer` sees every frame's report (for logs and progress).
+/// first frame. `observer` sees every frame's report (for logs and progress). After each frame
+/// the window the front end needs next ([`MarkerFront::next_roi`]) is passed to
+/// [`FrameSource::request_roi`].
 pub fn fly(
     autopilot: &mut dyn Autopilot,
     frames: &mut dyn FrameSource,
@@ -257,6 +259,9 @@ pub fn fly(
     let mut t0 = None;
     while let Some(frame) = frames.next_frame()? {
         let report = mission.on_frame(autopilot, &frame, front)?;
+        // the window the front end needs in the next frame (sensor windowing); the whole image
+        // when no image will be looked at (a source that skips images then need not window)
+        frames.request_roi(if mission.needs_images() { front.next_roi() } else { None });
         observer(&report);
         if let Some(o) = mission.outcome(&report.nav) {
             return Ok(o);

@@ -23,10 +23,13 @@ use serde::{Deserialize, Serialize};
 use touchdown_core::mount::MountConfig;
 use touchdown_landing::baseline::BaselineConfig;
 use touchdown_landing::estimator::EstimatorConfig;
+use touchdown_landing::front::ArucoFront;
 use touchdown_landing::strategy::StrategyConfig;
 use touchdown_sim::camera::{IntrinsicsConfig, SimCameraConfig};
 use touchdown_sim::scene::SceneConfig;
 use touchdown_sim::vehicle::VehicleConfig;
+use touchdown_vision::camera::CameraModel;
+use touchdown_vision::detect::DetectorParams;
 
 /// The whole configuration of `sim land`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
@@ -70,6 +73,12 @@ pub struct LandingSection {
     /// The surveyed helipad position the GPS baseline flies to (NED m about the true pad centre).
     /// Default `[0, 0, 0]` (a perfect survey).
     pub surveyed_pad_ned_m: [f64; 3],
+    /// Track the helipad (`estimator.marker_id`) in a window once seen: the camera is asked for
+    /// the pixels around it only (sensor windowing), the whole image again after a frame without
+    /// it (`touchdown_landing::front`, "Tracking window"). Changes the cost, not the result, while
+    /// the pad moves less than the window's allowance between frames. Default true; false: every
+    /// frame whole (the paper's behaviour).
+    pub roi_tracking: bool,
 }
 
 impl Default for LandingSection {
@@ -83,6 +92,7 @@ impl Default for LandingSection {
             believed_intrinsics: None,
             believed_mount: None,
             surveyed_pad_ned_m: [0.0, 0.0, 0.0],
+            roi_tracking: true,
         }
     }
 }
@@ -140,6 +150,16 @@ impl SimLandConfig {
             c.intrinsics = Some(i.clone());
         }
         c
+    }
+    /// The landing system's vision front end: the estimator's dictionary and marker size, the
+    /// default detector, `believed` (the camera model the landing system believes), the pose
+    /// selection rule, and the tracking window on `estimator.marker_id` when `roi_tracking`.
+    pub fn aruco_front(&self, believed: CameraModel) -> Result<ArucoFront> {
+        let e = &self.landing.estimator;
+        let front = ArucoFront::new(&e.dictionary, DetectorParams::default(), believed, e.marker_size_m)
+            .and_then(|f| f.with_pose_selection(e.pose_selection))
+            .context("landing.estimator")?;
+        Ok(front.with_roi_tracking(self.landing.roi_tracking.then_some(e.marker_id)))
     }
 }
 

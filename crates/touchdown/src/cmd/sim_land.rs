@@ -18,13 +18,13 @@ use anyhow::{Context, Result};
 use nalgebra::Vector3;
 use serde::Serialize;
 use touchdown_core::geodesy::LocalNed;
-use touchdown_core::messages::LandedState;
+use touchdown_core::image::PixelRect;
+use touchdown_core::messages::{Frame, LandedState};
 use touchdown_core::mount::MountChain;
 use touchdown_landing::baseline::GpsBaseline;
 use touchdown_landing::correction::CorrectionModel;
 use touchdown_landing::estimator::Estimator;
 use touchdown_landing::filter::FilterKind;
-use touchdown_landing::front::ArucoFront;
 use touchdown_landing::metrics::{TrajectorySample, landing_metrics, t_land_index, t_start_index};
 use touchdown_landing::mission::{Controller, FrameReport, MarkerFront, Mission, MissionOutcome, ViewPrior};
 use touchdown_landing::strategy::{Command, Descent, Strategy};
@@ -32,10 +32,9 @@ use touchdown_sim::camera::SimCamera;
 use touchdown_sim::scene::Scene;
 use touchdown_sim::vehicle::SimVehicle;
 use touchdown_sim::world::SimWorld;
-use touchdown_vision::detect::DetectorParams;
 
 use crate::config::SimLandConfig;
-use crate::draw::{Canvas, GREEN, RED, YELLOW};
+use crate::draw::{CYAN, Canvas, GREEN, RED, YELLOW};
 use crate::flightlog::{FlightLog, FlightSample, Value};
 use crate::plot::{Figure, Panel, Series};
 
@@ -111,7 +110,8 @@ pub struct Args {
     /// Seed (overrides the configuration; default 1).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Keep a few camera frames with the detections drawn in this directory.
+    /// Keep a few camera frames with the detections drawn in this directory (the tracking window
+    /// in cyan: pixels outside it were not exposed).
     #[arg(long, value_name = "DIR")]
     pub annotate: Option<PathBuf>,
     /// Output directory.
@@ -157,6 +157,36 @@ pub struct FlightRow {
     pub setpoint_yaw_rad: f64,
     /// The command sent on this frame (`goto`, `hold`, `land` or empty).
     pub command: &'static str,
+    /// The window of the image that was exposed ([`touchdown_core::messages::Frame::roi`]);
+    /// `None`: the whole image, or no image.
+    pub roi: Option<PixelRect>,
+    /// Pixels of the frame's image (0: the frame carried no image).
+    pub image_px: usize,
+    /// The corners (px) of the helipad marker (`landing.estimator.marker_id`) seen on this frame.
+    pub target_corners_px: Option<[[f64; 2]; 4]>,
+}
+
+/// How much of the camera's frames a flight exposed (the tracking window's effect).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct WindowStats {
+    /// Frames that carried an image.
+    pub frames_with_image: usize,
+    /// Of which: frames exposed whole (no window).
+    pub whole_frames: usize,
+    /// Mean over the frames with an image of the exposed fraction of the image (1: whole).
+    pub mean_exposed_fraction: f64,
+}
+
+/// The window statistics of a flight's rows.
+pub fn window_stats(rows: &[FlightRow]) -> WindowStats {
+    let imaged: Vec<&FlightRow> = rows.iter().filter(|r| r.image_px > 0).collect();
+    let fraction = |r: &FlightRow| r.roi.map_or(1.0, |w| w.area() as f64 / r.image_px as f64);
+    let n = imaged.len();
+    WindowStats {
+        frames_with_image: n,
+        whole_frames: imaged.iter().filter(|r| r.roi.is_none()).count(),
+        mean_exposed_fraction: if n == 0 { 0.0 } else { imaged.iter().map(|r| fraction(r)).sum::<f64>() / n as f64 },
+    }
 }
 
 /// `summary.json` (the field order is the contract; extra fields follow).
@@ -262,8 +292,14 @@ impl MarkerFront for Blind {
     }
 }
 
-fn annotate(report: &FrameReport, image: &touchdown_core::image::GrayImage, marker_id: u32) -> Result<Vec<u8>> {
-    let mut c = Canvas::from_gray(image);
+fn annotate(report: &FrameReport, frame: &Frame, marker_id: u32) -> Result<Vec<u8>> {
+    let mut c = Canvas::from_gray(&frame.image);
+    // the exposed window (pixels outside it are black: not exposed, not dark ground)
+    if let Some(w) = frame.roi {
+        let (x0, y0, x1, y1) = (w.x0 as f64 - 0.5, w.y0 as f64 - 0.5, w.x1() as f64 - 0.5, w.y1() as f64 - 0.5);
+        c.polygon(&[[x0, y0], [x1, y0], [x1, y1], [x0, y1]], CYAN, 1);
+        c.text([x0 + 3.0, y0 + 3.0], "WINDOW", CYAN, 1);
+    }
     for o in &report.observations {
         let pts: Vec<[f64; 2]> = o.corners_px.to_vec();
         let colour = if o.id == marker_id { GREEN } else { RED };
@@ -305,20 +341,8 @@ pub fn fly(
     } else {
         Controller::Vision(Box::new(Strategy::new(cfg.landing.strategy.clone()).context("landing.strategy")?))
     };
-    let mut front: Box<dyn MarkerFront> = if opts.gps_baseline {
-        Box::new(Blind)
-    } else {
-        Box::new(
-            ArucoFront::new(
-                &cfg.landing.estimator.dictionary,
-                DetectorParams::default(),
-                *believed.model(),
-                cfg.landing.estimator.marker_size_m,
-            )
-            .and_then(|f| f.with_pose_selection(cfg.landing.estimator.pose_selection))
-            .context("landing.estimator")?,
-        )
-    };
+    let mut front: Box<dyn MarkerFront> =
+        if opts.gps_baseline { Box::new(Blind) } else { Box::new(cfg.aruco_front(*believed.model())?) };
     let mut mission = Mission::new(estimator, controller);
 
     let wall = Instant::now();
@@ -342,6 +366,8 @@ pub fn fly(
         // frames nobody will look at (after the hand-over to land mode, or an abort) carry no
         // image: the render noise stream only feeds images, so the flight itself is unchanged
         world.set_render_images(mission.needs_images());
+        // the window the front end needs in the next frame (as `mission::fly` does)
+        world.set_roi(if mission.needs_images() { front.next_roi() } else { None });
         let s = world.truth();
         let t0 = *t_first.get_or_insert(frame.t_s);
         if let Some(Command::Goto(g)) = report.command {
@@ -367,6 +393,13 @@ pub fn fly(
                 Some(Command::Land) => "land",
                 None => "",
             },
+            roi: frame.roi,
+            image_px: frame.image.width() * frame.image.height(),
+            target_corners_px: report
+                .observations
+                .iter()
+                .find(|o| o.id == cfg.landing.estimator.marker_id)
+                .map(|o| o.corners_px),
         });
         truth.push(TrajectorySample { t_s: frame.t_s, p_ned_m: s.p_ned_m, v_ned_mps: s.v_ned_mps });
         est_traj.push(TrajectorySample {
@@ -381,7 +414,7 @@ pub fn fly(
         if keep {
             annotated.push((
                 format!("frame_{:05}.png", frame.seq),
-                annotate(&report, &frame.image, cfg.landing.estimator.marker_id)?,
+                annotate(&report, &frame, cfg.landing.estimator.marker_id)?,
             ));
         }
         progress(frame.t_s - t0, -s.p_ned_m.z, mission.detections());
@@ -569,6 +602,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
     }
     let s = &result.summary;
+    let ws = window_stats(&result.rows);
+    eprintln!(
+        "tracking window: {} of {} imaged frames whole, mean exposed fraction {:.3}",
+        ws.whole_frames, ws.frames_with_image, ws.mean_exposed_fraction
+    );
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
     eprintln!(
         "{}: touchdown error {} m, landing RMSE {} m, time {} s, distance {} m, {} setpoints, {} detections ({} frames in {:.1} s wall)",

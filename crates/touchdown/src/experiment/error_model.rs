@@ -31,13 +31,11 @@ use touchdown_core::mount::MountChain;
 use touchdown_core::seams::Autopilot;
 use touchdown_landing::correction::{BiasStatistic, CorrectionFit, CorrectionModel, FitOptions, FitSample, fit};
 use touchdown_landing::estimator::Estimator;
-use touchdown_landing::front::ArucoFront;
 use touchdown_landing::mission::{MarkerFront, ViewPrior};
 use touchdown_sim::camera::SimCamera;
 use touchdown_sim::scene::Scene;
 use touchdown_sim::vehicle::SimVehicle;
 use touchdown_sim::world::SimWorld;
-use touchdown_vision::detect::DetectorParams;
 
 use super::stats::{Kde, gaussian_pdf, mean, quantile, rms, std_dev};
 use super::{finite, par_runs, run_seed, stage_bar};
@@ -143,14 +141,7 @@ pub fn hover(cfg: &SimLandConfig, commanded_ned_m: &Vector3<f64>, samples: usize
     world.set_render_images(true);
     let mount = MountChain::from_config(&cfg.believed_mount()).context("landing.believed_mount")?;
     let mut estimator = Estimator::new(cfg.landing.estimator.clone(), mount, None).context("landing.estimator")?;
-    let mut front = ArucoFront::new(
-        &cfg.landing.estimator.dictionary,
-        DetectorParams::default(),
-        *believed.model(),
-        cfg.landing.estimator.marker_size_m,
-    )
-    .and_then(|f| f.with_pose_selection(cfg.landing.estimator.pose_selection))
-    .context("landing.estimator")?;
+    let mut front = cfg.aruco_front(*believed.model())?;
     let mut out = Vec::with_capacity(samples);
     let max_frames = 2 * samples + 100;
     let mut frames = 0;
@@ -160,7 +151,9 @@ pub fn hover(cfg: &SimLandConfig, commanded_ned_m: &Vector3<f64>, samples: usize
         let nav = world.nav().context("nav")?;
         estimator.push_nav(nav);
         let prior = ViewPrior { ground_normal_camera: estimator.ground_normal_camera(frame.t_s) };
-        let obs = front.observe(&frame.image, &prior).map_err(|e| anyhow::anyhow!("detector: {e}"))?;
+        let obs = front.observe_frame(&frame, &prior).map_err(|e| anyhow::anyhow!("detector: {e}"))?;
+        // the tracking window for the next frame (the whole image when tracking is off)
+        world.set_roi(front.next_roi());
         // a frame whose nav state cannot be interpolated is skipped, as in the landing loop
         if let Ok(Some(est)) = estimator.process(frame.t_s, &obs) {
             out.push(HoverSample {

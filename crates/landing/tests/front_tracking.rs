@@ -1,0 +1,300 @@
+//! The tracking window of `ArucoFront` (module docs of `touchdown_landing::front`, "Tracking
+//! window"): the window follows the tracked marker, a lost marker costs one frame (the next request
+//! is the whole image), the front end reads no pixel outside the window a frame holds or the
+//! window it asked for, and `mission::fly` passes the front end's request to the frame source.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use nalgebra::Vector3;
+use touchdown_core::euler::EulerZyx;
+use touchdown_core::geodesy::Geodetic;
+use touchdown_core::image::{GrayImage, PixelRect};
+use touchdown_core::messages::{FlightMode, Frame, GotoSetpoint, LandedState, MarkerObservation, NavState};
+use touchdown_core::mount::MountChain;
+use touchdown_core::seams::{Autopilot, AutopilotError, FrameSource, FrameSourceError};
+use touchdown_landing::estimator::{Estimator, EstimatorConfig};
+use touchdown_landing::front::{ArucoFront, motion_allowance_px};
+use touchdown_landing::mission::{Controller, FrontError, MarkerFront, Mission, MissionOutcome, ViewPrior, fly};
+use touchdown_landing::strategy::{Strategy, StrategyConfig};
+use touchdown_vision::camera::CameraModel;
+use touchdown_vision::detect::{DetectorParams, ROI_EXACT_MARGIN_PX};
+use touchdown_vision::dictionary::Dictionary;
+use touchdown_vision::marker::render_marker;
+
+const W: usize = 640;
+const H: usize = 480;
+const TARGET: u32 = 68;
+
+fn front(track: Option<u32>) -> ArucoFront {
+    let camera = CameraModel::from_hfov(W as u32, H as u32, 95f64.to_radians());
+    ArucoFront::new("5x5_1000", DetectorParams::default(), camera, 1.0).unwrap().with_roi_tracking(track)
+}
+
+/// Pastes marker `id` (`side` px, one border cell) with its top-left pixel at `(x0, y0)` and a
+/// white quiet zone of `side / 7` px around it.
+fn paste(img: &mut GrayImage, id: u32, x0: usize, y0: usize, side: usize) {
+    let dict = Dictionary::predefined("5x5_1000").unwrap();
+    let m = render_marker(dict, id, side, 1).unwrap();
+    let q = side / 7;
+    for y in y0.saturating_sub(q)..(y0 + side + q).min(img.height()) {
+        for x in x0.saturating_sub(q)..(x0 + side + q).min(img.width()) {
+            let inside = x >= x0 && y >= y0 && x < x0 + side && y < y0 + side;
+            img.set(x, y, if inside { m.get(x - x0, y - y0).unwrap() } else { 255 });
+        }
+    }
+}
+
+/// A mid-grey scene with the target marker at `(x0, y0)`.
+fn scene(x0: usize, y0: usize, side: usize) -> GrayImage {
+    let mut img = GrayImage::new(W, H, 120);
+    paste(&mut img, TARGET, x0, y0, side);
+    img
+}
+
+/// `img` with every pixel outside `window` replaced: by 0 (an unexposed sensor) or by `poison`.
+fn outside(img: &GrayImage, window: PixelRect, poison: Option<&GrayImage>) -> GrayImage {
+    let mut out = img.clone();
+    for y in 0..H {
+        for x in 0..W {
+            if !window.contains(x, y) {
+                out.set(x, y, poison.map_or(0, |p| p.get(x, y).unwrap()));
+            }
+        }
+    }
+    out
+}
+
+/// A scene full of other markers of the dictionary (ids 1..), a false detection wherever the front
+/// end would read it.
+fn poison() -> GrayImage {
+    let mut img = GrayImage::new(W, H, 120);
+    let mut id = 1;
+    for y in (10..H - 70).step_by(75) {
+        for x in (10..W - 70).step_by(75) {
+            paste(&mut img, id, x, y, 56);
+            id += 1;
+        }
+    }
+    img
+}
+
+fn frame(seq: u64, image: GrayImage, roi: Option<PixelRect>) -> Frame {
+    Frame { t_s: seq as f64 * 0.05, seq, image, roi }
+}
+
+fn ids(obs: &[MarkerObservation]) -> Vec<u32> {
+    obs.iter().map(|o| o.id).collect()
+}
+
+fn side_of(c: &[[f64; 2]; 4]) -> f64 {
+    (0..4).map(|k| (c[k][0] - c[(k + 1) % 4][0]).hypot(c[k][1] - c[(k + 1) % 4][1])).fold(0.0, f64::max)
+}
+
+#[test]
+fn without_tracking_every_frame_is_searched_whole() {
+    let mut f = front(None);
+    let mut img = poison();
+    paste(&mut img, TARGET, 300, 330, 80);
+    let n_markers = ids(&f.observe_frame(&frame(0, img.clone(), None), &ViewPrior::none()).unwrap()).len();
+    assert!(n_markers > 10, "the poison scene holds many markers: {n_markers}");
+    assert_eq!(f.next_roi(), None);
+    let again = f.observe_frame(&frame(1, img, None), &ViewPrior::none()).unwrap();
+    assert_eq!(again.len(), n_markers, "the second frame is searched whole too");
+    assert_eq!(f.next_roi(), None);
+}
+
+#[test]
+fn the_window_surrounds_the_tracked_marker_with_the_exact_margin_and_the_allowance() {
+    let mut f = front(Some(TARGET));
+    assert_eq!(f.next_roi(), None, "no track yet: the whole image");
+    let obs = f.observe_frame(&frame(0, scene(200, 150, 80), None), &ViewPrior::none()).unwrap();
+    assert_eq!(ids(&obs), vec![TARGET]);
+    let c = obs[0].corners_px;
+    let win = f.next_roi().expect("a window once the marker is seen");
+    let margin = ROI_EXACT_MARGIN_PX as f64 + motion_allowance_px(side_of(&c));
+    assert_eq!(win, PixelRect::around_points(&c, margin, W, H));
+    // the exact margin is there whatever the motion: the marker lies ≥ 32 px inside
+    assert!(win.contains_rect(&PixelRect::around_points(&c, ROI_EXACT_MARGIN_PX as f64, W, H)));
+    assert!(win.area() < W * H / 4, "{win:?}");
+    // a marker of another id does not hold a window
+    let mut g = front(Some(TARGET));
+    let mut other = GrayImage::new(W, H, 120);
+    paste(&mut other, 5, 200, 150, 80);
+    assert_eq!(ids(&g.observe_frame(&frame(0, other, None), &ViewPrior::none()).unwrap()), vec![5]);
+    assert_eq!(g.next_roi(), None);
+}
+
+#[test]
+fn detection_in_the_window_equals_the_whole_image_to_the_bit() {
+    // tracking on and off see the same marker, corners and pose, as long as the marker moved
+    // less than the allowance (here 10 px right, 6 px down)
+    let (mut on, mut off) = (front(Some(TARGET)), front(None));
+    for (k, (x, y)) in [(200usize, 150usize), (210, 156), (220, 162)].into_iter().enumerate() {
+        let img = scene(x, y, 80);
+        let asked = on.next_roi();
+        let exposed = asked.map_or(img.clone(), |w| outside(&img, w, None));
+        let a = on.observe_frame(&frame(k as u64, exposed, asked), &ViewPrior::none()).unwrap();
+        let b = off.observe_frame(&frame(k as u64, img, None), &ViewPrior::none()).unwrap();
+        assert_eq!(a, b, "frame {k}, window {asked:?}");
+        assert_eq!(k > 0, asked.is_some(), "windowed from the second frame on");
+    }
+}
+
+#[test]
+fn a_marker_leaving_the_window_is_found_again_on_the_next_whole_frame() {
+    let mut f = front(Some(TARGET));
+    f.observe_frame(&frame(0, scene(100, 100, 60), None), &ViewPrior::none()).unwrap();
+    let win = f.next_roi().unwrap();
+    // the marker jumps far (a sharp manoeuvre): outside the window, the exposed pixels miss it
+    let far = scene(450, 330, 60);
+    assert!(!win.contains(450, 330));
+    let lost = f.observe_frame(&frame(1, outside(&far, win, None), Some(win)), &ViewPrior::none()).unwrap();
+    assert!(lost.is_empty(), "{lost:?}");
+    assert_eq!(f.next_roi(), None, "a frame without the marker: the whole image next (re-acquisition)");
+    let found = f.observe_frame(&frame(2, far, None), &ViewPrior::none()).unwrap();
+    assert_eq!(ids(&found), vec![TARGET]);
+    let again = f.next_roi().unwrap();
+    assert!(again.contains_rect(&PixelRect::around_points(&found[0].corners_px, ROI_EXACT_MARGIN_PX as f64, W, H)));
+}
+
+#[test]
+fn no_pixel_outside_the_exposed_or_asked_window_is_read() {
+    let clean = {
+        let mut f = front(None);
+        f.observe_frame(&frame(0, scene(300, 200, 70), None), &ViewPrior::none()).unwrap()
+    };
+    assert_eq!(ids(&clean), vec![TARGET]);
+    let win = PixelRect::around_points(&clean[0].corners_px, ROI_EXACT_MARGIN_PX as f64 + 20.0, W, H);
+    // the scene inside the window, false markers everywhere outside it
+    let poisoned = {
+        let mut p = poison();
+        for y in win.y0..win.y1() {
+            for x in win.x0..win.x1() {
+                p.set(x, y, scene(300, 200, 70).get(x, y).unwrap());
+            }
+        }
+        p
+    };
+    assert!(front(None).observe(&poisoned, &ViewPrior::none()).unwrap().len() > 5, "the poison is detectable");
+    // (a) the frame says only the window was exposed: nothing outside is read, tracking or not
+    for track in [None, Some(TARGET)] {
+        let mut f = front(track);
+        let obs = f.observe_frame(&frame(0, poisoned.clone(), Some(win)), &ViewPrior::none()).unwrap();
+        assert_eq!(obs, clean, "tracking {track:?}");
+    }
+    // (b) a whole frame (a camera without windowing) while tracking: only the asked window is read
+    let mut f = front(Some(TARGET));
+    f.observe_frame(&frame(0, scene(300, 200, 70), None), &ViewPrior::none()).unwrap();
+    let asked = f.next_roi().unwrap();
+    let mut p = poison();
+    for y in asked.y0..asked.y1() {
+        for x in asked.x0..asked.x1() {
+            p.set(x, y, scene(300, 200, 70).get(x, y).unwrap());
+        }
+    }
+    let obs = f.observe_frame(&frame(1, p, None), &ViewPrior::none()).unwrap();
+    assert_eq!(obs, clean);
+    // (c) a window asked for frames of another size is not applied to this one
+    let mut f = front(Some(TARGET));
+    f.observe_frame(&frame(0, scene(300, 200, 70), None), &ViewPrior::none()).unwrap();
+    let mut small = GrayImage::new(320, 240, 120);
+    paste(&mut small, TARGET, 20, 20, 60);
+    assert_eq!(ids(&f.observe_frame(&frame(1, small, None), &ViewPrior::none()).unwrap()), vec![TARGET]);
+}
+
+/// A frame source of blank frames recording what it is asked to expose.
+struct Recorder {
+    seq: u64,
+    frames: u64,
+    requests: Vec<Option<PixelRect>>,
+}
+
+impl FrameSource for Recorder {
+    fn next_frame(&mut self) -> Result<Option<Frame>, FrameSourceError> {
+        if self.seq == self.frames {
+            return Ok(None);
+        }
+        self.seq += 1;
+        Ok(Some(frame(self.seq, GrayImage::new(8, 8, 0), None)))
+    }
+    fn request_roi(&mut self, roi: Option<PixelRect>) {
+        self.requests.push(roi);
+    }
+}
+
+/// A front end that sees nothing and asks for a window that changes every frame.
+struct Asking(usize);
+
+impl MarkerFront for Asking {
+    fn observe(&mut self, _: &GrayImage, _: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError> {
+        self.0 += 1;
+        Ok(Vec::new())
+    }
+    fn next_roi(&self) -> Option<PixelRect> {
+        Some(PixelRect { x0: self.0, y0: 1, width: 2, height: 2 })
+    }
+}
+
+/// A vehicle hovering 20 m above the pad.
+struct Hover(f64);
+
+impl Autopilot for Hover {
+    fn nav(&mut self) -> Result<NavState, AutopilotError> {
+        self.0 += 0.05;
+        let home = Geodetic::from_degrees(40.33, -3.77, 650.0);
+        Ok(NavState {
+            t_s: self.0,
+            position: Geodetic { alt_m: 670.0, ..home },
+            home,
+            p_ned_m: Vector3::new(0.0, 0.0, -20.0),
+            v_ned_mps: Vector3::zeros(),
+            attitude: EulerZyx::new(0.0, 0.0, 0.0),
+            armed: true,
+            landed_state: LandedState::InAir,
+            mode: FlightMode::Loiter,
+        })
+    }
+    fn arm(&mut self) -> Result<(), AutopilotError> {
+        Ok(())
+    }
+    fn takeoff(&mut self, _: f64) -> Result<(), AutopilotError> {
+        Ok(())
+    }
+    fn goto(&mut self, _: &GotoSetpoint) -> Result<(), AutopilotError> {
+        Ok(())
+    }
+    fn hold(&mut self) -> Result<(), AutopilotError> {
+        Ok(())
+    }
+    fn land(&mut self) -> Result<(), AutopilotError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn fly_passes_the_front_ends_window_to_the_frame_source() {
+    let estimator = Estimator::new(EstimatorConfig::default(), MountChain::default(), None).unwrap();
+    let strategy = Strategy::new(StrategyConfig::default()).unwrap();
+    let mut mission = Mission::new(estimator, Controller::Vision(Box::new(strategy)));
+    let mut frames = Recorder { seq: 0, frames: 5, requests: Vec::new() };
+    let mut asking = Asking(0);
+    let outcome = fly(&mut Hover(0.0), &mut frames, &mut asking, &mut mission, 300.0, &mut |_| {}).unwrap();
+    assert_eq!(outcome, MissionOutcome::FramesEnded);
+    // one request after each frame, the window the front end asked for after looking at it
+    let expected: Vec<_> = (1..=5).map(|k| Some(PixelRect { x0: k, y0: 1, width: 2, height: 2 })).collect();
+    assert_eq!(frames.requests, expected);
+}
+
+#[test]
+fn fly_asks_for_the_whole_image_once_no_image_is_looked_at() {
+    // the marker is never seen: the strategy gives up after its search timeout, and from then on
+    // no image is looked at, so no window is asked for
+    let estimator = Estimator::new(EstimatorConfig::default(), MountChain::default(), None).unwrap();
+    let strategy = Strategy::new(StrategyConfig { search_timeout_s: 0.2, ..StrategyConfig::default() }).unwrap();
+    let mut mission = Mission::new(estimator, Controller::Vision(Box::new(strategy)));
+    let mut frames = Recorder { seq: 0, frames: 100, requests: Vec::new() };
+    let outcome = fly(&mut Hover(0.0), &mut frames, &mut Asking(0), &mut mission, 300.0, &mut |_| {}).unwrap();
+    assert!(matches!(outcome, MissionOutcome::Aborted(_)), "{outcome:?}");
+    let (last, before) = frames.requests.split_last().unwrap();
+    assert_eq!(*last, None, "{:?}", frames.requests);
+    assert!(!before.is_empty() && before.iter().all(|r| r.is_some()), "{:?}", frames.requests);
+}
