@@ -270,11 +270,11 @@ fn yaw_rate_is_limited_by_mpc_yawrauto_max() {
     // runs the heading through HeadingSmoothing (rate ≤ MPC_YAWRAUTO_MAX, acceleration ≤
     // MPC_YAWRAUTO_ACC) and publishes its rate as the yawspeed feed-forward; nothing downstream
     // clamps the body rate at it: AttitudeControl adds P·error to that feed-forward and limits the
-    // sum only by MC_YAWRATE_MAX (200 °/s). (Before PX4 v1.11, MC_YAWRAUTO_MAX in mc_att_control was
-    // a clamp on the body-rate setpoint in auto modes — "Limit for yaw rate ... in autonomous mode";
-    // it was replaced by this setpoint limit.) So the faithful test: the setpoint within the limits to
-    // round-off, and the vehicle above them by no more than what its own tracking error asks of the
-    // controller.
+    // sum only by MC_YAWRATE_MAX (200 °/s). (In older PX4 releases MC_YAWRAUTO_MAX, in mc_att_control,
+    // clamped the body-rate setpoint in auto modes — "Limit for yaw rate, has effect for large
+    // rotations in autonomous mode"; the MPC_ setpoint limit replaced it.) So the faithful test: the
+    // setpoint within the limits to round-off, and the vehicle above them by no more than what its
+    // own tracking error asks of the controller.
     let cfg = ideal_config();
     let prm = cfg.px4.clone();
     let max_deg = prm.mpc_yawrauto_max;
@@ -354,6 +354,62 @@ fn yaw_rate_is_limited_by_mpc_yawrauto_max() {
         u.lag, u.cmd_rate, u.body_rate
     );
     assert!(u.lag < turn.lag && u.body_rate < turn.body_rate, "unfiltered {u:?} vs {turn:?}");
+}
+
+/// A vertical goto from the current hover to `target_d_m` (NED D), recorded for 25 s: (largest
+/// planner speed, acceleration and jerk of the vertical axis, the planner's speed when 0.5 m from
+/// the target, how far the setpoint and the vehicle passed the target, the vehicle's distance at
+/// the end).
+fn vertical_goto(v: &mut SimVehicle, target_d_m: f64) -> [f64; 7] {
+    v.goto_ned(&Vector3::new(0.0, 0.0, target_d_m), None).expect("goto");
+    let start_d = v.truth().p_ned_m.z;
+    let dir = (target_d_m - start_d).signum();
+    let s = record(v, 25.0);
+    let (mut max_v, mut max_a, mut max_j): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for w in s.windows(2) {
+        max_v = max_v.max(w[1].sp_v.z.abs());
+        max_a = max_a.max(w[1].sp_a.z.abs());
+        max_j = max_j.max((w[1].sp_a.z - w[0].sp_a.z).abs() / DT);
+    }
+    let v_half_m = s.iter().find(|x| (target_d_m - x.sp_p.z) * dir < 0.5).map(|x| x.sp_v.z.abs()).unwrap_or(f64::NAN);
+    let sp_past = s.iter().map(|x| (x.sp_p.z - target_d_m) * dir).fold(f64::NEG_INFINITY, f64::max);
+    let past = s.iter().map(|x| (x.p.z - target_d_m) * dir).fold(f64::NEG_INFINITY, f64::max);
+    let last = s.last().map(|x| (x.p.z - target_d_m).abs()).unwrap_or(f64::INFINITY);
+    [max_v, max_a, max_j, v_half_m, sp_past, past, last]
+}
+
+#[test]
+fn vertical_goto_limits_speed_by_distance_as_px4() {
+    // PX4 PositionSmoothing::_getMaxZSpeed limits the vertical speed like the horizontal one:
+    // `min(max_vel_z, computeMaxSpeedFromDistance(jerk, accel_z, |target_z − trajectory_z|, 0))`,
+    // with MPC_Z_V_AUTO_UP / MPC_ACC_UP_MAX climbing and MPC_Z_V_AUTO_DN / MPC_ACC_DOWN_MAX
+    // descending (FlightTaskAuto::_updateTrajConstraints). A 20 m climb and a 20 m descent.
+    let cfg = ideal_config();
+    let prm = cfg.px4.clone();
+    let mut v = airborne(cfg, 9, 10.0);
+    let up = vertical_goto(&mut v, -30.0);
+    let down = vertical_goto(&mut v, -10.0);
+    eprintln!("vertical goto up [v, a, j, v at 0.5 m, setpoint past, vehicle past, final]: {up:.3?}");
+    eprintln!("vertical goto down: {down:.3?}");
+    for (r, speed, acc) in
+        [(&up, prm.mpc_z_v_auto_up, prm.mpc_acc_up_max), (&down, prm.mpc_z_v_auto_dn, prm.mpc_acc_down_max)]
+    {
+        let [max_v, max_a, max_j, v_half, sp_past, past, last] = *r;
+        // the planner reaches the auto speed and keeps to its limits (round-off only; the jerk is
+        // piecewise constant within a step, 1e-6 covers the difference over one 10 ms sample)
+        assert!((max_v - speed).abs() < 1e-9, "vertical cruise {max_v} m/s, limit {speed}");
+        assert!(max_a <= acc + 1e-9, "vertical acceleration {max_a} m/s²");
+        assert!(max_j <= prm.mpc_jerk_auto + 1e-6, "vertical jerk {max_j} m/s³");
+        // PX4's creep: 0.5 m before the target the limit allows (j/2a)·d at most (0.25 m/s up,
+        // 0.33 m/s down); a time-optimal stop would still be at 1 m/s there. 0.5 m/s separates the two.
+        assert!(v_half < 0.5, "planner speed 0.5 m before the target {v_half} m/s");
+        // the setpoint never passes the target (float round-off only)
+        assert!(sp_past <= 1e-9, "vertical setpoint passed the target by {sp_past} m");
+        // the vehicle stops within 0.3 m of it, as horizontally (issue 5's final-approach figure),
+        // and has settled within 5 cm after 25 s (the creep's time constant 2a/j is 2 s up, 1.5 s down)
+        assert!(past < 0.3, "vertical overshoot {past} m");
+        assert!(last < 0.05, "{last} m from the target altitude after 25 s");
+    }
 }
 
 #[test]

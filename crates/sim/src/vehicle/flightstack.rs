@@ -407,8 +407,9 @@ impl FlightStack {
             };
         }
 
+        // PX4's navigator completes the takeoff item once the altitude is within NAV_MC_ALT_RAD of
+        // it; the loiter keeps the same target and the trajectory goes on creeping onto it
         if let Mode::Takeoff { target_ned_m, .. } = self.mode
-            && self.traj_reached_z(&target_ned_m)
             && (est.p_ned_m.z - target_ned_m.z).abs() < NAV_MC_ALT_RAD_M
         {
             self.mode = Mode::Loiter { target_ned_m };
@@ -419,11 +420,6 @@ impl FlightStack {
             self.rate_ctrl.reset();
             self.att_sp.thrust_frac = 0.0;
         }
-    }
-
-    fn traj_reached_z(&self, target: &Vector3<f64>) -> bool {
-        let sp = self.traj.setpoint();
-        (sp.p_ned_m.z - target.z).abs() < 1e-3 && sp.v_ned_mps.z.abs() < 1e-3
     }
 
     /// Land-mode descent speed at a height above home (m/s, positive down).

@@ -12,8 +12,10 @@
 //! velocity setpoint points from the trajectory's position to the target, its horizontal magnitude
 //! is the smaller of the cruise speed and PX4's speed limit for the remaining distance
 //! ([`px4_max_speed_from_distance_mps`]); the vertical speed is set independently from the
-//! vertical distance (time-optimal stop, [`approach_velocity_mps`], with the vertical limits), as
-//! PX4 computes the two independently. Horizontal smoothing is done in the frame of the line
+//! vertical distance by the same PX4 limit with the vertical acceleration (`MPC_ACC_UP_MAX` /
+//! `MPC_ACC_DOWN_MAX`) and speed (`MPC_Z_V_AUTO_UP` / `_DN`), as PX4's
+//! `PositionSmoothing::_getMaxZSpeed` does (`computeMaxSpeedFromDistance(jerk, accel_z,
+//! |target_z − trajectory_z|, 0)`), the two computed independently. Horizontal smoothing is done in the frame of the line
 //! (along / across), so a straight goto in any direction respects `MPC_ACC_HOR` and
 //! `MPC_JERK_AUTO` as a vector; when a new target arrives the state (which is a vector) is simply
 //! re-expressed in the new line's frame — the trajectory is not reset between gotos, exactly the
@@ -166,21 +168,6 @@ pub fn px4_max_speed_from_distance_mps(distance_m: f64, a: f64, j: f64, final_sp
     (0.5 * (-b + (b * b - 4.0 * c).sqrt())).max(vf)
 }
 
-/// Velocity setpoint (m/s, signed along the axis towards the target) for an axis at `dist_m`
-/// (signed: positive = target ahead) from its target with velocity `v` and acceleration `a`.
-///
-/// The speed that still allows a stop is evaluated at the distance left once the current
-/// acceleration has been ramped to zero at maximum jerk; that makes the ideal braking profile a
-/// fixed point of the re-planning (a setpoint from the raw distance would overestimate the
-/// allowed speed mid-braking and end in a limit cycle around the target).
-pub fn approach_velocity_mps(dist_m: f64, v: f64, a: f64, a_max: f64, j_max: f64, cap_mps: f64) -> f64 {
-    let t = a.abs() / j_max;
-    let jerk = -a.signum() * j_max;
-    let ramp = v * t + 0.5 * a * t * t + jerk * t * t * t / 6.0;
-    let d_eff = dist_m - ramp;
-    cap_mps.min(max_speed_to_stop_mps(d_eff.abs(), a_max, j_max, 0.0)) * d_eff.signum()
-}
-
 /// Limits of the position smoothing.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct SmoothingLimits {
@@ -318,7 +305,10 @@ impl PositionSmoothing {
                 } else {
                     (lim.up_speed_mps, lim.up_accel_mps2)
                 };
-                (approach_velocity_mps(dz, self.z.v, self.z.a, acc, lim.jerk_mps3, speed), acc)
+                // PX4 PositionSmoothing::_getMaxZSpeed: the delayed-brake limit of the vertical
+                // distance left from the trajectory's altitude, arriving at zero speed
+                let v = speed.min(px4_max_speed_from_distance_mps(dz.abs(), acc, lim.jerk_mps3, 0.0));
+                (v * dz.signum(), acc)
             }
         };
         // horizontal and vertical speeds independently, each from its own distance, as PX4 does
