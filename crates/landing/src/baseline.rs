@@ -1,7 +1,23 @@
 //! The GPS-only baseline: land at the surveyed helipad coordinates using only the navigation
-//! estimate. Go to the pad at the current altitude (one DO_REPOSITION), wait until the vehicle is
-//! within `accept_radius_m` and nearly stopped (or `timeout_s` passed), then the autopilot's land
-//! mode. No camera: what is left is the GPS/EKF error, which is what vision removes.
+//! estimate. Go to the pad at the current altitude (one DO_REPOSITION), wait until the vehicle has
+//! arrived there — within `accept_radius_m` of the pad and slower than `settle_speed_mps`, both by
+//! the estimate (or `timeout_s` passed) — then the autopilot's land mode. No camera: what is left is
+//! the GPS/EKF error, which is what vision removes.
+//!
+//! # Why it waits until the vehicle is at the pad
+//! The PX4 way to land at a surveyed point is a mission (waypoint, then NAV_LAND with the pad's
+//! coordinates). There the land phase keeps the horizontal setpoint at the land item's coordinates
+//! (`FlightTaskAuto::_prepareLandSetpoints`: `_land_position` is the triplet's target xy) while it
+//! descends, so the vehicle keeps converging on the pad during the whole descent, whenever the
+//! move-to-land waypoint counted as reached. Our [`Autopilot::land`] seam is PX4's Land *mode*
+//! (MAV_CMD_NAV_LAND without coordinates, what MAVSDK's `action.land()` sends): it lands where the
+//! vehicle is (its stopping point). Handing over at the edge of a 0.3 m radius while PX4's
+//! reposition was still creeping in (≈ 0.2 m/s at 0.3 m) therefore landed 0.3–0.47 m off the pad
+//! in session 2 — an error of the hand-over, not of GPS. Waiting until the vehicle has arrived
+//! makes the land-mode landing equivalent to the mission's, up to the radius; the cost is the few
+//! seconds PX4 would have spent converging during the descent instead of before it.
+//!
+//! [`Autopilot::land`]: touchdown_core::seams::Autopilot::land
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -14,10 +30,15 @@ use crate::strategy::{Command, Phase, StrategyError};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BaselineConfig {
-    /// Horizontal distance to the surveyed pad (by the nav estimate) at which the land starts (m).
-    /// Default 0.3.
+    /// Horizontal distance to the surveyed pad (by the nav estimate) within which the vehicle
+    /// counts as arrived (m). Default 0.1: a hovering vehicle wanders 0.03–0.2 m about its
+    /// target by its own estimate in the default simulator (wind gusts, estimate noise; seeds 1–3,
+    /// 60 s holds), so a tighter radius only waits for a lucky instant, and PX4's creep reaches
+    /// 0.1 m about 2–4 s after 0.3 m.
     pub accept_radius_m: f64,
-    /// Horizontal speed below which the vehicle counts as stopped (m/s). Default 0.2.
+    /// Horizontal speed (by the nav estimate) below which the vehicle counts as stopped (m/s).
+    /// Default 0.1: the hover's own speed wander is 0.01–0.16 m/s (same runs), and the land
+    /// mode's stopping point is then within a few millimetres of the vehicle.
     pub settle_speed_mps: f64,
     /// Land anyway after this long (s). Default 60.
     pub timeout_s: f64,
@@ -25,7 +46,7 @@ pub struct BaselineConfig {
 
 impl Default for BaselineConfig {
     fn default() -> Self {
-        Self { accept_radius_m: 0.3, settle_speed_mps: 0.2, timeout_s: 60.0 }
+        Self { accept_radius_m: 0.1, settle_speed_mps: 0.1, timeout_s: 60.0 }
     }
 }
 
@@ -121,10 +142,38 @@ mod tests {
         assert!((g.position.alt_m - start.position.alt_m).abs() < 1e-9, "keeps the altitude");
         assert!((g.position.lat_rad - pad.lat_rad).abs() < 1e-15 && (g.position.lon_rad - pad.lon_rad).abs() < 1e-15);
         assert_eq!(b.update(1.0, &nav(5.0, 5.0, 3.0)).unwrap(), None, "on the way");
-        assert_eq!(b.update(2.0, &nav(0.6, -0.5, 0.5)).unwrap(), None, "close but still moving");
-        assert_eq!(b.update(3.0, &nav(0.6, -0.5, 0.05)).unwrap(), Some(Command::Land));
-        assert_eq!(b.update(4.0, &nav(0.6, -0.5, 0.05)).unwrap(), None, "final");
+        assert_eq!(b.update(2.0, &nav(0.55, -0.5, 0.5)).unwrap(), None, "close but still moving");
+        assert_eq!(b.update(3.0, &nav(0.55, -0.5, 0.05)).unwrap(), Some(Command::Land));
+        assert_eq!(b.update(4.0, &nav(0.55, -0.5, 0.05)).unwrap(), None, "final");
         assert_eq!(b.setpoints(), 1);
+    }
+
+    /// Session 2's symptom: the baseline handed over at the edge of its 0.3 m radius while PX4's
+    /// reposition was still creeping in (≈ 0.2 m/s at 0.3 m) and land mode landed there. The creep
+    /// of a real approach (seed 1: 0.28 m at 0.22 m/s, 0.29 m at 0.20 m/s) must not hand over, nor
+    /// may a vehicle inside the radius that is still moving at 0.15 m/s.
+    #[test]
+    fn does_not_hand_over_while_the_reposition_still_creeps_in() {
+        let home = Geodetic::from_degrees(40.0, -3.0, 600.0);
+        let mut b = GpsBaseline::new(BaselineConfig::default(), home).unwrap();
+        b.update(0.0, &nav(10.0, 10.0, 0.0)).unwrap();
+        assert_eq!(b.update(8.0, &nav(0.28, 0.0, 0.22)).unwrap(), None);
+        assert_eq!(b.update(8.2, &nav(0.29, 0.0, 0.19)).unwrap(), None);
+        assert_eq!(b.update(8.4, &nav(0.2, 0.0, 0.09)).unwrap(), None, "slow but 0.2 m off");
+        assert_eq!(b.update(8.6, &nav(0.08, 0.0, 0.15)).unwrap(), None, "inside but moving");
+        assert_eq!(b.update(9.0, &nav(0.08, 0.0, 0.06)).unwrap(), Some(Command::Land));
+    }
+
+    #[test]
+    fn refuses_non_positive_parameters() {
+        let home = Geodetic::from_degrees(40.0, -3.0, 600.0);
+        for c in [
+            BaselineConfig { accept_radius_m: 0.0, ..BaselineConfig::default() },
+            BaselineConfig { settle_speed_mps: f64::NAN, ..BaselineConfig::default() },
+            BaselineConfig { timeout_s: -1.0, ..BaselineConfig::default() },
+        ] {
+            assert!(GpsBaseline::new(c, home).is_err());
+        }
     }
 
     #[test]
