@@ -5,7 +5,11 @@
 //! climbs to the start altitude and flies to `landing.start_ned_m` (default (10, 10, −20), the
 //! paper's start point), settles there, and only then the landing system takes over (the paper's
 //! missions start from that hover). From then on images are rendered at the camera rate only and
-//! the physics runs at its own rate, so a landing costs one render per frame.
+//! the physics runs at its own rate, so a landing costs one render per frame. Once the helipad has
+//! been seen, the camera exposes only the window around it that the front end asks for
+//! (`landing.roi_tracking`, default on; `touchdown_landing::front`, "Tracking window"): the same
+//! flight, to the bit, while the pad moves less than the window's allowance between frames, at a
+//! fraction of the rendering.
 //!
 //! [`fly`] is the reusable part (campaigns call it); [`run`] adds the CLI, the files and the
 //! progress line.
@@ -583,10 +587,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
         n += 1;
         let msg = format!("t = {t:5.1} s  height {h:5.1} m  detections {det}");
         if plain {
-            if n % 100 == 0 {
+            if n.is_multiple_of(100) {
                 eprintln!("sim land: {msg}");
             }
-        } else if n % 10 == 0 {
+        } else if n.is_multiple_of(10) {
             bar.set_message(msg);
             bar.tick();
         }
