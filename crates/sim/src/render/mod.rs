@@ -237,6 +237,8 @@ pub struct Renderer {
     radiance_dirty: PixelRect,
     /// Work done since the last public render call began.
     stats: RenderStats,
+    /// Band scratch buffers kept between passes (one per band job running at once).
+    scratch: ScratchPool,
 }
 
 /// Work counters of the last [`Renderer::render`], [`Renderer::render_motion`] or
@@ -349,6 +351,7 @@ impl Renderer {
             window: None,
             radiance_dirty: PixelRect::default(),
             stats: RenderStats::default(),
+            scratch: ScratchPool::default(),
         })
     }
 
@@ -618,12 +621,12 @@ impl Renderer {
             .par_chunks_mut(w * BAND_ROWS)
             .enumerate()
             .map_init(
-                || BandScratch::new(w),
+                || self.scratch.take(w),
                 |scratch, (b, band)| {
                     let j0 = (b0 + b) * BAND_ROWS;
                     let rows = win.y0.max(j0) - j0..win.y1().min(j0 + BAND_ROWS) - j0;
                     let mut missed = Vec::new();
-                    let counts = ctx.shade_band(j0, band, rows, cols.clone(), scratch, &mut missed);
+                    let counts = ctx.shade_band(j0, band, rows, cols.clone(), scratch.get(w), &mut missed);
                     (missed, counts)
                 },
             )
@@ -917,6 +920,8 @@ struct BandScratch {
     /// and its class (see [`classify_row`]).
     boxes: Vec<[Vec<f32>; 4]>,
     class: Vec<Vec<u8>>,
+    /// Image width the buffers are made for (px).
+    width: usize,
 }
 
 impl BandScratch {
@@ -928,6 +933,56 @@ impl BandScratch {
             prism: (0..BAND_ROWS).map(|_| vec![false; w + 1]).collect(),
             boxes: (0..BAND_ROWS).map(|_| [vec![0.0; w], vec![0.0; w], vec![0.0; w], vec![0.0; w]]).collect(),
             class: (0..BAND_ROWS).map(|_| vec![0; w]).collect(),
+            width: w,
+        }
+    }
+}
+
+/// Band scratch buffers reused from pass to pass: a band job takes one (or makes one, the first
+/// time) and gives it back when it ends, so that a pass allocates nothing. What a band reads of a
+/// scratch it has written first in the same band, so reuse does not change any value.
+#[derive(Default)]
+struct ScratchPool(std::sync::Mutex<Vec<BandScratch>>);
+
+impl ScratchPool {
+    /// A scratch of this pool for rows `w` pixels wide, handed back on drop.
+    fn take(&self, w: usize) -> PooledScratch<'_> {
+        let mut pool = self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let s = pool.pop().filter(|s| s.width == w);
+        PooledScratch { pool: self, scratch: s }
+    }
+}
+
+impl Clone for ScratchPool {
+    /// A clone starts with no buffers (they are scratch, not state).
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl std::fmt::Debug for ScratchPool {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ScratchPool")
+    }
+}
+
+/// A [`BandScratch`] on loan from a [`ScratchPool`].
+struct PooledScratch<'p> {
+    pool: &'p ScratchPool,
+    scratch: Option<BandScratch>,
+}
+
+impl PooledScratch<'_> {
+    /// The scratch, made for width `w` if the pool had none.
+    fn get(&mut self, w: usize) -> &mut BandScratch {
+        self.scratch.get_or_insert_with(|| BandScratch::new(w))
+    }
+}
+
+impl Drop for PooledScratch<'_> {
+    fn drop(&mut self) {
+        if let Some(s) = self.scratch.take() {
+            self.pool.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(s);
         }
     }
 }
