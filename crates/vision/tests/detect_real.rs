@@ -8,6 +8,7 @@
 //! from their chessboard corners) ours fit the board's known layout with 0.34–0.57 px RMS against
 //! SUBPIX's 0.76–0.94 px, i.e. the disagreement is mostly OpenCV's error. The tests check the ids
 //! exactly, bound the disagreement, and check both board residuals against OpenCV's.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests: a failed unwrap is a failed test
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;
