@@ -1,7 +1,8 @@
 //! The GPS-only baseline: land at the surveyed helipad coordinates using only the navigation
 //! estimate. Go to the pad at the current altitude (one DO_REPOSITION), wait until the vehicle has
 //! arrived there — within `accept_radius_m` of the pad and slower than `settle_speed_mps`, both by
-//! the estimate (or `timeout_s` passed) — then the autopilot's land mode. No camera: what is left is
+//! the estimate, for `settle_time_s` without a break (or `timeout_s` passed) — then the
+//! autopilot's land mode. No camera: what is left is
 //! the GPS/EKF error, which is what vision removes.
 //!
 //! # Why it waits until the vehicle is at the pad
@@ -40,13 +41,17 @@ pub struct BaselineConfig {
     /// Default 0.1: the hover's own speed wander is 0.01–0.16 m/s (same runs), and the land
     /// mode's stopping point is then within a few millimetres of the vehicle.
     pub settle_speed_mps: f64,
+    /// How long the vehicle must stay inside the radius and below the speed before the land
+    /// starts (s). Default 1: the estimate carries GPS white noise (±0.05 m from frame to frame),
+    /// and a single noisy sample inside the radius handed over 0.15–0.2 m from the pad.
+    pub settle_time_s: f64,
     /// Land anyway after this long (s). Default 60.
     pub timeout_s: f64,
 }
 
 impl Default for BaselineConfig {
     fn default() -> Self {
-        Self { accept_radius_m: 0.1, settle_speed_mps: 0.1, timeout_s: 60.0 }
+        Self { accept_radius_m: 0.1, settle_speed_mps: 0.1, settle_time_s: 1.0, timeout_s: 60.0 }
     }
 }
 
@@ -56,6 +61,8 @@ pub struct GpsBaseline {
     config: BaselineConfig,
     pad: Geodetic,
     started_s: Option<f64>,
+    /// Since when the vehicle has been inside the radius and slow (s), without a break.
+    settled_since_s: Option<f64>,
     phase: Option<Phase>,
     setpoints: usize,
 }
@@ -66,13 +73,14 @@ impl GpsBaseline {
         for (field, v) in [
             ("accept_radius_m", config.accept_radius_m),
             ("settle_speed_mps", config.settle_speed_mps),
+            ("settle_time_s", config.settle_time_s),
             ("timeout_s", config.timeout_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(StrategyError::Invalid { field, detail: format!("must be a positive number, got {v}") });
             }
         }
-        Ok(Self { config, pad, started_s: None, phase: None, setpoints: 0 })
+        Ok(Self { config, pad, started_s: None, settled_since_s: None, phase: None, setpoints: 0 })
     }
     /// The current phase.
     pub fn phase(&self) -> Option<Phase> {
@@ -98,7 +106,9 @@ impl GpsBaseline {
             (_, Some(t0)) => {
                 let dist = (nav.p_ned_m.xy() - pad_ned.xy()).norm();
                 let speed = nav.v_ned_mps.xy().norm();
-                let arrived = dist <= self.config.accept_radius_m && speed <= self.config.settle_speed_mps;
+                let inside = dist <= self.config.accept_radius_m && speed <= self.config.settle_speed_mps;
+                self.settled_since_s = if inside { Some(self.settled_since_s.unwrap_or(t_s)) } else { None };
+                let arrived = self.settled_since_s.is_some_and(|t1| t_s - t1 >= self.config.settle_time_s);
                 if arrived || t_s - t0 > self.config.timeout_s {
                     self.phase = Some(Phase::Landing { on_vision: false });
                     return Ok(Some(Command::Land));
@@ -143,8 +153,10 @@ mod tests {
         assert!((g.position.lat_rad - pad.lat_rad).abs() < 1e-15 && (g.position.lon_rad - pad.lon_rad).abs() < 1e-15);
         assert_eq!(b.update(1.0, &nav(5.0, 5.0, 3.0)).unwrap(), None, "on the way");
         assert_eq!(b.update(2.0, &nav(0.55, -0.5, 0.5)).unwrap(), None, "close but still moving");
-        assert_eq!(b.update(3.0, &nav(0.55, -0.5, 0.05)).unwrap(), Some(Command::Land));
-        assert_eq!(b.update(4.0, &nav(0.55, -0.5, 0.05)).unwrap(), None, "final");
+        assert_eq!(b.update(3.0, &nav(0.55, -0.5, 0.05)).unwrap(), None, "arrived, settling");
+        assert_eq!(b.update(3.5, &nav(0.55, -0.5, 0.05)).unwrap(), None, "settling");
+        assert_eq!(b.update(4.0, &nav(0.55, -0.5, 0.05)).unwrap(), Some(Command::Land), "settled 1 s");
+        assert_eq!(b.update(5.0, &nav(0.55, -0.5, 0.05)).unwrap(), None, "final");
         assert_eq!(b.setpoints(), 1);
     }
 
@@ -161,7 +173,24 @@ mod tests {
         assert_eq!(b.update(8.2, &nav(0.29, 0.0, 0.19)).unwrap(), None);
         assert_eq!(b.update(8.4, &nav(0.2, 0.0, 0.09)).unwrap(), None, "slow but 0.2 m off");
         assert_eq!(b.update(8.6, &nav(0.08, 0.0, 0.15)).unwrap(), None, "inside but moving");
-        assert_eq!(b.update(9.0, &nav(0.08, 0.0, 0.06)).unwrap(), Some(Command::Land));
+        assert_eq!(b.update(9.0, &nav(0.08, 0.0, 0.06)).unwrap(), None, "inside, settling");
+        assert_eq!(b.update(10.0, &nav(0.08, 0.0, 0.06)).unwrap(), Some(Command::Land));
+    }
+
+    /// Seen with the session-3 vehicle: the GPS white noise of the estimate put one sample inside
+    /// the radius (0.098 m between samples at 0.17–0.18 m) and the baseline handed over there.
+    /// The vehicle must stay inside for `settle_time_s`; leaving the radius restarts the clock.
+    #[test]
+    fn a_noisy_sample_inside_the_radius_does_not_hand_over() {
+        let home = Geodetic::from_degrees(40.0, -3.0, 600.0);
+        let mut b = GpsBaseline::new(BaselineConfig::default(), home).unwrap();
+        b.update(0.0, &nav(10.0, 10.0, 0.0)).unwrap();
+        assert_eq!(b.update(7.30, &nav(0.118, 0.0, 0.09)).unwrap(), None);
+        assert_eq!(b.update(7.35, &nav(0.098, 0.0, 0.09)).unwrap(), None, "one lucky sample");
+        assert_eq!(b.update(7.40, &nav(0.17, 0.0, 0.08)).unwrap(), None);
+        assert_eq!(b.update(8.00, &nav(0.05, 0.0, 0.05)).unwrap(), None, "inside again: clock restarts");
+        assert_eq!(b.update(8.90, &nav(0.05, 0.0, 0.05)).unwrap(), None, "0.9 s");
+        assert_eq!(b.update(9.00, &nav(0.05, 0.0, 0.05)).unwrap(), Some(Command::Land), "1.0 s");
     }
 
     #[test]
@@ -170,6 +199,7 @@ mod tests {
         for c in [
             BaselineConfig { accept_radius_m: 0.0, ..BaselineConfig::default() },
             BaselineConfig { settle_speed_mps: f64::NAN, ..BaselineConfig::default() },
+            BaselineConfig { settle_time_s: 0.0, ..BaselineConfig::default() },
             BaselineConfig { timeout_s: -1.0, ..BaselineConfig::default() },
         ] {
             assert!(GpsBaseline::new(c, home).is_err());

@@ -1,7 +1,7 @@
 //! Regression (session 2): the GPS-only baseline of `experiment landing` landed 0.33–0.47 m off
 //! because it handed over to land mode at the edge of its 0.3 m radius while PX4's reposition was
 //! still creeping in, and land mode lands where the vehicle is. The baseline now waits until the
-//! vehicle has arrived (inside 0.1 m and slower than 0.1 m/s by its estimate).
+//! vehicle has arrived (inside 0.1 m and slower than 0.1 m/s by its estimate, for 1 s).
 //!
 //! What the baseline controls is the vehicle's *estimated* position; the true touchdown error
 //! adds the GPS error it cannot see. So the test measures where the vehicle came to rest by its
@@ -26,11 +26,11 @@ fn gps_baseline_comes_to_rest_at_the_surveyed_pad_by_its_estimate() {
         offsets.push((rest.est_ned_m.x - pad[0]).hypot(rest.est_ned_m.y - pad[1]));
     }
     let mean = offsets.iter().sum::<f64>() / offsets.len() as f64;
-    // Measured on these seeds (release build, 2026-12-12): 0.157, 0.251, 0.195, 0.069, 0.094 m,
-    // mean 0.153; with session 2's hand-over rule (0.3 m, 0.2 m/s) on the same seeds
-    // 0.428, 0.120, 0.391, 0.127, 0.228 m, mean 0.259. What remains is the hover's and the
-    // descent's own wander about the target by the estimate (wind gusts, estimate noise: 0.03–0.2 m
-    // in 60 s hovers). 0.2 m separates the two rules by more than the seed-to-seed spread of the
-    // mean (≈ 0.035 m = sample σ / √5).
+    // Measured on these seeds (release build of 9e5d446 + this rule, 2026-12-12): 0.113, 0.157,
+    // 0.215, 0.093, 0.128 m, mean 0.141; with session 2's hand-over rule (0.3 m, 0.2 m/s, no
+    // settle time) on the same seeds and vehicle 0.282, 0.398, 0.266, 0.343, 0.245 m, mean 0.307.
+    // What remains is the hover's and the descent's own wander about the target by the estimate
+    // (wind gusts, estimate noise: 0.03–0.2 m in 60 s hovers). 0.2 m lies between the two rules,
+    // more than twice the seed-to-seed spread of the mean (≈ 0.02–0.03 m = sample σ / √5) from each.
     assert!(mean < 0.2, "mean estimated rest offset {mean:.3} m over seeds 1-5: {offsets:?}");
 }
