@@ -17,18 +17,27 @@
 //! ±`roll_jitter_deg`. The spiral's climb makes the viewing tilt vary from about 35° to 50° off
 //! the board normal. The rendering uses the **true** camera model; the vehicle flies with its
 //! normal dynamics and the camera position is the true body position plus the mount's lever arm.
+//!
+//! # Only the board is rendered
+//! Nothing reads a calibration image outside the board: the corners come from the board, and a
+//! view counts only when the whole board is in the image. So each capture renders only the
+//! sensor window around the prism's top face ([`Renderer::set_window`], margin
+//! [`BOARD_WINDOW_MARGIN_PX`]); the rest of the image is 0. Inside the window the pixels are the
+//! whole frame's byte for byte, and the detected corners (hence the calibration) are the same as
+//! from the whole frame (checked on the default 30-image flight). The oblique views otherwise
+//! spend most of their time on the distant ground up to the horizon, which no one looks at.
 
 use anyhow::{Context, Result, bail};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 use touchdown_core::frames::{Camera, Ned};
-use touchdown_core::image::GrayImage;
+use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::pose::{Pose, Rotation};
 use touchdown_core::rng::Rng;
 use touchdown_core::seams::Autopilot;
 use touchdown_sim::camera::{IntrinsicsConfig, SimCamera, SimCameraConfig};
 use touchdown_sim::render::Renderer;
-use touchdown_sim::scene::{PrismConfig, Scene};
+use touchdown_sim::scene::{Prism, PrismConfig, Scene};
 use touchdown_sim::vehicle::SimVehicle;
 use touchdown_vision::calibrate::{CalibrationOptions, calibrate, chessboard_object_points};
 use touchdown_vision::camera::CameraModel;
@@ -256,6 +265,9 @@ pub fn run(cfg: &SimLandConfig, opts: &CalibrationFlightOptions) -> Result<Calib
         );
         let rot = look_at(&aim, rng.uniform_range(-1.0, 1.0) * opts.roll_jitter_deg.to_radians());
         let pose: Pose<Ned, Camera> = Pose::from_parts(Rotation::from_matrix(&rot), p_cam);
+        // only the board's window is rendered (see the module docs); the window's pixels are the
+        // whole frame's byte for byte, and the random stream advances the same for any window
+        renderer.set_window(Some(board_window(&renderer, prism, &pose)));
         renderer.render(&pose, &mut render_rng, &mut image).context("rendering")?;
         let ideal = renderer.chessboard_corners_px(&pose).unwrap_or_default();
         let (w, h) = (camera.model().width as f64, camera.model().height as f64);
@@ -331,6 +343,25 @@ pub fn run(cfg: &SimLandConfig, opts: &CalibrationFlightOptions) -> Result<Calib
         k3_fixed,
     };
     Ok(CalibrationResult { summary, camera: cam, sample_images, captures, prism_ne_m: [pn, pe] })
+}
+
+/// Margin of the rendered window around the board's top face (px): twice the 16 px a chessboard
+/// corner search and the threshold windows around the board's outer squares reach, and the
+/// detector's `ROI_EXACT_MARGIN_PX` (32) for ArUco, so what the detector sees near the board is
+/// the whole frame's.
+pub const BOARD_WINDOW_MARGIN_PX: f64 = 32.0;
+
+/// The sensor window of a calibration capture: the top face of the prism (the chessboard and its
+/// border) projected through the true camera, grown by [`BOARD_WINDOW_MARGIN_PX`]; the whole image
+/// when a face corner is behind the camera (the projection then bounds nothing).
+fn board_window(renderer: &Renderer, prism: &Prism, pose: &Pose<Ned, Camera>) -> PixelRect {
+    let (l, w, h) = (prism.half_length_m, prism.half_width_m, prism.height_m);
+    let face = [[l, w], [l, -w], [-l, -w], [-l, w]].map(|[x, y]| renderer.project_ned(pose, &prism.to_ned([x, y, -h])));
+    let (width, height) = (renderer.camera().model().width as usize, renderer.camera().model().height as usize);
+    match face.into_iter().collect::<Option<Vec<[f64; 2]>>>() {
+        Some(px) => PixelRect::around_points(&px, BOARD_WINDOW_MARGIN_PX, width, height),
+        None => PixelRect::full(width, height),
+    }
 }
 
 /// The believed intrinsics of the later experiments from a calibrated camera.
