@@ -1,10 +1,12 @@
-//! The static-hover fit that produced `examples/correction.toml` (Sec. 4.2 in miniature): hover at
-//! the paper's 17 stations at 10 m (the centre and NE/SE/SW/NW at {2,3,4,5}·√2 m), collect the raw
-//! helipad→UAV estimates with the true vector, fit the cylindrical model, write the TOML.
+//! Sec. 4.2 in miniature: hover at the paper's 17 stations at 10 m (the centre and NE/SE/SW/NW at
+//! {2,3,4,5}·√2 m), collect the raw helipad→UAV estimates with the true vector, fit the cylindrical
+//! model, write the TOML. Session 1 made `examples/correction.toml` this way (510 samples); it is now
+//! made by the full `touchdown experiment error-model` (17 000 samples, see the file's header), so
+//! do not point this at it.
 //!
 //! Ignored by default (it renders ~700 frames). Rerun:
 //! ```text
-//! TOUCHDOWN_WRITE_CORRECTION=examples/correction.toml \
+//! TOUCHDOWN_WRITE_CORRECTION=/tmp/correction_miniature.toml \
 //!   cargo test --release -p touchdown --test sim_land_hover_fit -- --ignored --nocapture
 //! ```
 
