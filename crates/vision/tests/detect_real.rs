@@ -37,6 +37,20 @@ fn load_gray(name: &str) -> GrayImage {
     GrayImage::from_vec(w as usize, h as usize, g).expect("size")
 }
 
+/// One fixture list of OpenCV detections as (id, corners).
+fn opencv_markers(list: &Value) -> Vec<(u32, [[f64; 2]; 4])> {
+    list.as_array()
+        .expect("list")
+        .iter()
+        .map(|m| (m["id"].as_u64().expect("id") as u32, corners(&m["corners"])))
+        .collect()
+}
+
+/// Our detections of `img` as (id, corners).
+fn our_markers(det: &mut ArucoDetector, img: &GrayImage) -> Vec<(u32, [[f64; 2]; 4])> {
+    det.detect(img).expect("detect").iter().map(|m| (m.id, m.corners_px)).collect()
+}
+
 fn corners(v: &Value) -> [[f64; 2]; 4] {
     std::array::from_fn(|i| [v[i][0].as_f64().unwrap_or(f64::NAN), v[i][1].as_f64().unwrap_or(f64::NAN)])
 }
@@ -155,17 +169,9 @@ fn grid_board_corners_fit_the_board_plane_better_than_opencv_subpix() {
     for file in ["opencv_gridboard_5x7_tutorial_dict.jpg", "opencv_gridboard_5x7_tutorial_dict.png"] {
         let img = load_gray(file);
         let mut det = ArucoDetector::new(&tutorial, DetectorParams::default()).expect("detector");
-        let ours: Vec<(u32, [[f64; 2]; 4])> =
-            det.detect(&img).expect("detect").iter().map(|m| (m.id, m.corners_px)).collect();
+        let ours = our_markers(&mut det, &img);
         let rec = &fixture["photos"][file];
-        let theirs = |k: &str| -> Vec<(u32, [[f64; 2]; 4])> {
-            rec[k]
-                .as_array()
-                .expect("list")
-                .iter()
-                .map(|m| (m["id"].as_u64().expect("id") as u32, corners(&m["corners"])))
-                .collect()
-        };
+        let theirs = |k: &str| opencv_markers(&rec[k]);
         let (r_ours, g_ours) = board_residual(&ours);
         let (r_sub, g_sub) = board_residual(&theirs("subpix"));
         let (r_none, _) = board_residual(&theirs("none"));
@@ -310,17 +316,9 @@ fn charuco_corners_fit_the_known_board_better_than_opencv_subpix() {
         "opencv_charuco_5x7_6x6_250_occluded.jpg",
     ] {
         let img = load_gray(file);
-        let ours: Vec<(u32, [[f64; 2]; 4])> =
-            det.detect(&img).expect("detect").iter().map(|m| (m.id, m.corners_px)).collect();
+        let ours = our_markers(&mut det, &img);
         let rec = &fixture["photos"][file];
-        let theirs = |k: &str| -> Vec<(u32, [[f64; 2]; 4])> {
-            rec[k]
-                .as_array()
-                .expect("list")
-                .iter()
-                .map(|m| (m["id"].as_u64().expect("id") as u32, corners(&m["corners"])))
-                .collect()
-        };
+        let theirs = |k: &str| opencv_markers(&rec[k]);
         let (r_ours, r_sub, r_none) = (
             charuco_residual(&ours, &camera),
             charuco_residual(&theirs("subpix"), &camera),
