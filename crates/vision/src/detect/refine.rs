@@ -13,7 +13,7 @@
 
 use touchdown_core::image::GrayImage;
 
-use super::sample::bilinear;
+use super::sample::{bilinear, bilinear_inside, segment_inside};
 
 /// Tunables of the refinement (all in pixels unless stated).
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -87,12 +87,39 @@ fn fit_line(pts: &[[f64; 2]]) -> Option<Line> {
     if line.d.is_finite() { Some(line) } else { None }
 }
 
+/// An edge located on one profile: its offset along the profile (px) and the two plateau levels
+/// the mid-level crossing used (grey levels).
+#[derive(Copy, Clone, Debug, PartialEq)]
+struct Edge {
+    s: f64,
+    dark: f64,
+    light: f64,
+}
+
+/// Step (px) of the steepest-ascent search along a profile.
+const STEP: f64 = 0.25;
+/// Step (px) of the walk to the mid-level crossing.
+const FINE: f64 = 0.125;
+
 /// Sub-pixel position of the edge along `q + s·n` (n points from dark to light), searched in
 /// [−range, range]; `a` is the distance at which the two plateau levels are read.
-fn edge_offset(img: &GrayImage, q: [f64; 2], n: [f64; 2], range: f64, a: f64, min_contrast: f64) -> Option<f64> {
-    const STEP: f64 = 0.25;
-    let at = |s: f64| bilinear(img, q[0] + s * n[0], q[1] + s * n[1]);
+fn edge_offset(img: &GrayImage, q: [f64; 2], n: [f64; 2], range: f64, a: f64, min_contrast: f64) -> Option<Edge> {
     let k = (range / STEP).ceil() as i32;
+    // farthest sample: the search reads ±(k + 1)·STEP, the plateaus and the crossing walk at most
+    // a + FINE beyond the steepest point (itself within ±k·STEP)
+    let reach = (k as f64 + 1.0) * STEP + a + FINE;
+    let ends = ([q[0] - reach * n[0], q[1] - reach * n[1]], [q[0] + reach * n[0], q[1] + reach * n[1]]);
+    if reach.is_finite() && segment_inside(img, ends.0, ends.1) {
+        // the whole profile is inside the image: the same values without a range check per sample
+        edge_along(|s| Some(bilinear_inside(img, q[0] + s * n[0], q[1] + s * n[1])), k, a, min_contrast)
+    } else {
+        edge_along(|s| bilinear(img, q[0] + s * n[0], q[1] + s * n[1]), k, a, min_contrast)
+    }
+}
+
+/// [`edge_offset`] on a profile given as a function of the offset (`None` off the image).
+#[inline(always)]
+fn edge_along(at: impl Fn(f64) -> Option<f64>, k: i32, a: f64, min_contrast: f64) -> Option<Edge> {
     // steepest ascent (dark → light) along the profile
     let mut best = (f64::MIN, 0.0);
     let mut prev = at(-(k as f64 + 1.0) * STEP)?;
@@ -115,7 +142,6 @@ fn edge_offset(img: &GrayImage, q: [f64; 2], n: [f64; 2], range: f64, a: f64, mi
     }
     let mid = 0.5 * (dark + light);
     // the crossing of `mid` nearest to the steepest point, walking out both ways
-    const FINE: f64 = 0.125;
     let steps = (a / FINE).ceil() as i32;
     let v0 = at(s_peak)?;
     let dir = if v0 < mid { 1.0 } else { -1.0 };
@@ -126,7 +152,7 @@ fn edge_offset(img: &GrayImage, q: [f64; 2], n: [f64; 2], range: f64, a: f64, mi
         let f1 = at(s1)?;
         if (f0 - mid) * (f1 - mid) <= 0.0 {
             let t = if (f1 - f0).abs() > 1e-12 { (mid - f0) / (f1 - f0) } else { 0.5 };
-            return Some(s0 + dir * FINE * t);
+            return Some(Edge { s: s0 + dir * FINE * t, dark, light });
         }
         s0 = s1;
         f0 = f1;
@@ -174,8 +200,8 @@ pub fn refine_corners(
             for k in 0..count {
                 let t = margin + usable * (k as f64 + 0.5) / count as f64;
                 let q = [p0[0] + d[0] * t, p0[1] + d[1] * t];
-                if let Some(s) = edge_offset(img, q, n, range, a, p.min_contrast) {
-                    pts.push([q[0] + s * n[0], q[1] + s * n[1]]);
+                if let Some(e) = edge_offset(img, q, n, range, a, p.min_contrast) {
+                    pts.push([q[0] + e.s * n[0], q[1] + e.s * n[1]]);
                 }
             }
             if pts.len() < 4 {

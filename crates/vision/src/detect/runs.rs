@@ -190,6 +190,22 @@ fn scan_row(row: &[u8], y: u32, runs: &mut Vec<Run>) {
     let mut carry = 0u64;
     let mut open: Option<u32> = None;
     for (k, block) in row.chunks(64).enumerate() {
+        // a whole block equal to the pixel before it (all background after background, all
+        // foreground after foreground) has no transition: skip it without packing (the common
+        // case away from edges)
+        if block.len() == 64 {
+            let (mut any, mut all) = (0u64, u64::MAX);
+            for c in block.chunks_exact(8) {
+                let mut b = [0u8; 8];
+                b.copy_from_slice(c);
+                let v = u64::from_le_bytes(b) & 0x0101_0101_0101_0101;
+                any |= v;
+                all &= v;
+            }
+            if (carry == 0 && any == 0) || (carry == 1 && all == 0x0101_0101_0101_0101) {
+                continue;
+            }
+        }
         let mut word = 0u64;
         let mut bytes = block.chunks_exact(8);
         for (j, c) in bytes.by_ref().enumerate() {
@@ -329,6 +345,49 @@ mod tests {
             suzuki.retain(|c| firsts.contains(&c[0]));
             assert_eq!(ours, suzuki, "trial {trial} ({w}×{h}, density {density})");
             assert!(bin.iter().zip(&seen).all(|(&b, &s)| (b != 0) == (s != u32::MAX)), "every pixel labelled");
+        }
+    }
+
+    /// Runs of wide rows with long constant stretches (the 64-pixel blocks skipped without
+    /// packing, runs that start or end on a block boundary or span several blocks) equal a
+    /// byte-by-byte scan.
+    #[test]
+    fn scan_row_equals_naive_on_long_runs() {
+        let mut rng = touchdown_core::rng::Rng::new(8);
+        for trial in 0..400 {
+            let n = 2 + rng.below(400) as usize;
+            let mut row = vec![0u8; n];
+            let mut x = 1;
+            let mut v = 0u8;
+            while x < n - 1 {
+                // stretches of 1 to ~200 px, often exact multiples of 64
+                let len = match rng.below(4) {
+                    0 => 64 * (1 + rng.below(3) as usize),
+                    1 => 1 + rng.below(4) as usize,
+                    _ => 1 + rng.below(200) as usize,
+                };
+                for b in row.iter_mut().take((x + len).min(n - 1)).skip(x) {
+                    *b = v;
+                }
+                x += len;
+                v ^= 1;
+            }
+            let mut runs = Vec::new();
+            scan_row(&row, 3, &mut runs);
+            let mut naive = Vec::new();
+            let mut open = None;
+            for (i, &b) in row.iter().enumerate() {
+                match (b != 0, open) {
+                    (true, None) => open = Some(i as u32),
+                    (false, Some(x0)) => {
+                        naive.push((x0, i as u32));
+                        open = None;
+                    }
+                    _ => {}
+                }
+            }
+            let got: Vec<(u32, u32)> = runs.iter().map(|r| (r.x0, r.x1)).collect();
+            assert_eq!(got, naive, "trial {trial}, {n} px");
         }
     }
 

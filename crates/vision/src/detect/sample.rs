@@ -23,6 +23,38 @@ pub fn bilinear(img: &GrayImage, x: f64, y: f64) -> Option<f64> {
     Some(top + (bot - top) * fy)
 }
 
+/// Whether the segment from `a` to `b` lies in [0, w − 1] × [0, h − 1], where [`bilinear`] is
+/// defined (the region is convex: both ends inside means every point between them is).
+#[inline]
+pub fn segment_inside(img: &GrayImage, a: [f64; 2], b: [f64; 2]) -> bool {
+    let (w, h) = (img.width(), img.height());
+    if w == 0 || h == 0 {
+        return false;
+    }
+    let (xm, ym) = ((w - 1) as f64, (h - 1) as f64);
+    let inside = |p: [f64; 2]| p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= xm && p[1] <= ym;
+    inside(a) && inside(b)
+}
+
+/// [`bilinear`] for a point known to lie in [0, w − 1] × [0, h − 1] (e.g. on a segment checked
+/// by [`segment_inside`]): the same value, without the range check and the `Option`.
+#[inline]
+pub fn bilinear_inside(img: &GrayImage, x: f64, y: f64) -> f64 {
+    let w = img.width();
+    let (x0, y0) = (x as usize, y as usize);
+    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let d = img.data();
+    // the index of the right/lower neighbour, clamped at the last column/row as in `bilinear`
+    let i00 = y0 * w + x0;
+    let dx = usize::from(x0 + 1 < w);
+    let dy = if (y0 + 1) * w < d.len() { w } else { 0 };
+    let p = |i: usize| d.get(i).copied().unwrap_or(0) as f64;
+    let (a, b, c, e) = (p(i00), p(i00 + dx), p(i00 + dy), p(i00 + dy + dx));
+    let top = a + (b - a) * fx;
+    let bot = c + (e - c) * fx;
+    top + (bot - top) * fy
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -38,5 +70,24 @@ mod tests {
         assert_eq!(bilinear(&img, 1.01, 0.0), None);
         assert_eq!(bilinear(&img, f64::NAN, 0.0), None);
         assert_eq!(bilinear(&GrayImage::new(0, 0, 0), 0.0, 0.0), None);
+    }
+
+    /// The unchecked variant gives the same values everywhere inside, edges included.
+    #[test]
+    fn inside_variant_equals_bilinear() {
+        let mut rng = touchdown_core::rng::Rng::new(11);
+        for &(w, h) in &[(1usize, 1usize), (1, 5), (5, 1), (7, 4)] {
+            let data: Vec<u8> = (0..w * h).map(|_| rng.below(256) as u8).collect();
+            let img = GrayImage::from_vec(w, h, data).unwrap();
+            for i in 0..=4 * (w - 1) {
+                for j in 0..=4 * (h - 1) {
+                    let (x, y) = (i as f64 * 0.25, j as f64 * 0.25);
+                    assert!(segment_inside(&img, [x, y], [x, y]));
+                    assert_eq!(bilinear(&img, x, y), Some(bilinear_inside(&img, x, y)), "{w}x{h} at {x},{y}");
+                }
+            }
+        }
+        let img = GrayImage::from_vec(2, 2, vec![0; 4]).unwrap();
+        assert!(!segment_inside(&img, [0.0, 0.0], [1.01, 0.5]));
     }
 }

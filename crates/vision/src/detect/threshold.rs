@@ -62,17 +62,28 @@ pub fn threshold_streaming(img: &GrayImage, window: usize, c: i32, sums: &mut Ro
         }
     }
     for y in 0..h {
-        // window rows [y − r, y + r] ∩ [0, h): add row y + r, drop row y − r − 1
-        if y + r < h {
-            for (c, &v) in sums.col.iter_mut().zip(&data[(y + r) * w..(y + r + 1) * w]) {
-                *c += v as u16;
+        // window rows [y − r, y + r] ∩ [0, h): add row y + r, drop row y − r − 1 (one pass over
+        // the column sums when both apply, the steady state)
+        let add = (y + r < h).then(|| &data[(y + r) * w..(y + r + 1) * w]);
+        let drop = (y > r).then(|| &data[(y - r - 1) * w..(y - r) * w]);
+        match (add, drop) {
+            (Some(a), Some(d)) => {
+                for ((c, &va), &vd) in sums.col.iter_mut().zip(a).zip(d) {
+                    // the sum stays ≥ 0 after the add, so wrapping is exact
+                    *c = c.wrapping_add(va as u16).wrapping_sub(vd as u16);
+                }
             }
-        }
-        if y > r {
-            let old = y - r - 1;
-            for (c, &v) in sums.col.iter_mut().zip(&data[old * w..(old + 1) * w]) {
-                *c -= v as u16;
+            (Some(a), None) => {
+                for (c, &v) in sums.col.iter_mut().zip(a) {
+                    *c += v as u16;
+                }
             }
+            (None, Some(d)) => {
+                for (c, &v) in sums.col.iter_mut().zip(d) {
+                    *c -= v as u16;
+                }
+            }
+            (None, None) => {}
         }
         let rows = ((y + r + 1).min(h) - y.saturating_sub(r)) as u32;
         let row = &mut out[(y + 1) * pw..(y + 2) * pw];
