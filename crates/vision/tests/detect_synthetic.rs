@@ -213,37 +213,93 @@ fn clear_wrong_cell_is_not_corrected_but_ambiguous_cell_is() {
     assert_eq!(found.iter().map(|m| m.0).collect::<Vec<_>>(), vec![id], "{found:?}");
 }
 
+/// Detection in a window holding `DetectorParams::roi_exact_margin_px` around the marker equals
+/// detection on the whole image to the bit, for the default parameters and two other sets
+/// (OpenCV's threshold windows 3..=23, whose threshold term is larger; a refinement bounded to
+/// 1 px moves, whose margin is smaller); only the window's pixels are kept (everything else is
+/// zero, an unexposed sensor). Also measured: the smallest margin that is exact in every scene,
+/// to show what the bound covers.
 #[test]
 fn detection_in_a_window_equals_the_whole_image_to_the_bit() {
     use touchdown_core::image::PixelRect;
-    use touchdown_vision::detect::ROI_EXACT_MARGIN_PX;
+    use touchdown_vision::detect::{ROI_EXACT_MARGIN_PX, RefineParams};
     let d = dict();
-    let mut det = ArucoDetector::new(d, DetectorParams::default()).expect("detector");
+    let opencv_windows =
+        DetectorParams { adaptive_thresh_win_size_min: 3, adaptive_thresh_win_size_max: 23, ..Default::default() };
+    let short_moves =
+        DetectorParams { refine: RefineParams { max_move_px: 1.0, ..Default::default() }, ..Default::default() };
+    let sets =
+        [("default", DetectorParams::default()), ("opencv windows", opencv_windows), ("1 px moves", short_moves)];
+    // (threshold term, refinement term) by hand from the doc of roi_exact_margin_px:
+    // default: max(7/2 + 3, 5 + (4 + 4) + 0.5 → 14) = 14; OpenCV windows: max(23/2 + 3 = 14, 14);
+    // 1 px moves: max(6, 5 + (1 + 1) + 0.5 → 8) = 8
+    let expected = [14, 14, 8];
     let cases = [
         (square_corners(200.3, 160.6, 14.0, 0.3, 0.2, 500.0), Background::Texture(3), 0.0, 0.0),
         (square_corners(150.2, 140.7, 40.0, 1.1, 0.5, 500.0), Background::Texture(5), 1.2, 6.0),
         (square_corners(210.9, 150.1, 120.0, -0.4, 0.9, 400.0), Background::Flat(90), 0.7, 3.0),
         // touching the image's edge: the window is clipped to the image
         (square_corners(60.0, 50.0, 60.0, 0.2, 0.0, 500.0), Background::Texture(7), 0.0, 2.0),
+        // a light background behind a one-cell quiet zone: the edge pixels' threshold boxes reach
+        // it, so a large threshold window needs a wider margin
+        (square_corners(180.7, 140.3, 24.0, 0.0, 0.0, 500.0), Background::Flat(200), 0.5, 2.0),
     ];
-    for (k, (truth, bg, sigma, noise)) in cases.into_iter().enumerate() {
-        let mut img = blur(&render(d, 68, truth, (400, 320), 1.0, bg, 3), sigma);
-        add_noise(&mut img, noise, k as u64);
-        let whole = det.detect(&img).expect("detect").to_vec();
-        assert_eq!(whole.len(), 1, "case {k}: {whole:?}");
-        let roi = PixelRect::around_points(&whole[0].corners_px, ROI_EXACT_MARGIN_PX as f64, 400, 320);
-        // only the window's pixels may be read: everything outside is wiped
-        let mut windowed = GrayImage::new(400, 320, 0);
-        for y in roi.y0..roi.y1() {
-            for x in roi.x0..roi.x1() {
-                windowed.set(x, y, img.get(x, y).unwrap_or(0));
+    // the threshold term follows the window sequence min | 1, + step, … ≤ max
+    assert_eq!(DetectorParams::default().largest_threshold_window_px(), Some(7));
+    assert_eq!(sets[1].1.largest_threshold_window_px(), Some(23));
+    let uneven = DetectorParams { adaptive_thresh_win_size_max: 20, ..sets[1].1.clone() };
+    assert_eq!(uneven.largest_threshold_window_px(), Some(13));
+    let even =
+        DetectorParams { adaptive_thresh_win_size_min: 8, adaptive_thresh_win_size_max: 8, ..Default::default() };
+    assert_eq!(even.largest_threshold_window_px(), None, "9 > 8: no window runs");
+    let mut smallest_exact = Vec::new();
+    for ((name, params), expected) in sets.into_iter().zip(expected) {
+        let margin = params.roi_exact_margin_px();
+        assert_eq!(margin, expected, "{name}");
+        assert!(margin <= ROI_EXACT_MARGIN_PX, "{name}: the constant bounds the margin of these sets");
+        let mut det = ArucoDetector::new(d, params).expect("detector");
+        // per scene, the smallest margin from which every margin up to the bound is exact
+        let mut smallest = 0;
+        for (k, (truth, bg, sigma, noise)) in cases.into_iter().enumerate() {
+            let mut img = blur(&render(d, 68, truth, (400, 320), 1.0, bg, 3), sigma);
+            add_noise(&mut img, noise, k as u64);
+            let whole = det.detect(&img).expect("detect").to_vec();
+            assert_eq!(whole.len(), 1, "{name} case {k}: {whole:?}");
+            let mut exact_from = margin + 1;
+            for m in (0..=margin).rev() {
+                let roi = PixelRect::around_points(&whole[0].corners_px, m as f64, 400, 320);
+                // only the window's pixels may be read: everything outside is wiped
+                let mut windowed = GrayImage::new(400, 320, 0);
+                for y in roi.y0..roi.y1() {
+                    for x in roi.x0..roi.x1() {
+                        windowed.set(x, y, img.get(x, y).unwrap_or(0));
+                    }
+                }
+                let inside = det.detect_in(&windowed, roi).expect("detect_in").to_vec();
+                if m == margin {
+                    // bit-identical at the margin: the same pixels feed every stage (the claim)
+                    assert_eq!(inside, whole, "{name} case {k}, window {roi:?}");
+                    // a window that cuts the marker finds nothing (never a truncated marker)
+                    let cut = PixelRect { width: roi.width / 2, ..roi };
+                    assert!(det.detect_in(&windowed, cut).expect("detect_in").is_empty(), "{name} case {k}");
+                }
+                if inside != whole {
+                    break;
+                }
+                exact_from = m;
             }
+            smallest = smallest.max(exact_from);
         }
-        let inside = det.detect_in(&windowed, roi).expect("detect_in").to_vec();
-        // bit-identical: the same pixels feed every stage (the documented exactness claim)
-        assert_eq!(inside, whole, "case {k}, window {roi:?}");
-        // a window that cuts the marker finds nothing (never a truncated marker)
-        let cut = PixelRect { width: roi.width / 2, ..roi };
-        assert!(det.detect_in(&windowed, cut).expect("detect_in").is_empty(), "case {k}");
+        eprintln!("{name}: margin {margin} px, smallest margin exact in every scene {smallest} px");
+        smallest_exact.push(smallest);
     }
+    // Not vacuous: a window of 2 px around the corners breaks identity in some scene with every
+    // set (the refinement's plateau samples lie up to 2.5 px outside the edge), and OpenCV's
+    // 23-px window needs more margin than the default 7-px one in these scenes (measured 6 vs
+    // 3 px): the threshold term is real. The rest of the bound (14 vs 3-6 px measured) is the
+    // worst case of the corner moves the refinement accepts (up to 4 px for the final pass plus
+    // 4 for the decode retry; a clean marker's corners move < 1 px) and of the edge halo; it is
+    // not reached by these scenes, and a margin that relied on measured moves would not be a bound.
+    assert!(smallest_exact.iter().all(|&s| s >= 3), "{smallest_exact:?}");
+    assert!(smallest_exact[1] > smallest_exact[0], "{smallest_exact:?}");
 }

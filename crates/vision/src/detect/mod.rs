@@ -174,6 +174,63 @@ pub enum DetectError {
 }
 
 impl DetectorParams {
+    /// The largest adaptive-threshold window the detector runs (px; `None` when the window
+    /// sequence `min | 1, + step, …, ≤ max` is empty).
+    pub fn largest_threshold_window_px(&self) -> Option<usize> {
+        let first = self.adaptive_thresh_win_size_min | 1;
+        let step = self.adaptive_thresh_win_size_step.max(1);
+        (first <= self.adaptive_thresh_win_size_max)
+            .then(|| first + (self.adaptive_thresh_win_size_max - first) / step * step)
+    }
+
+    /// Margin (px) around a marker, measured from the bounding box of the corners
+    /// [`ArucoDetector::detect`] reports for it, such that [`ArucoDetector::detect_in`] on a
+    /// window holding that margin (e.g. [`PixelRect::around_points`] of the corners grown by it)
+    /// reads no pixel outside the window for this marker and reports it to the bit as `detect`
+    /// does on the whole image (given a quiet zone that separates the marker's dark component
+    /// from other dark shapes). Default parameters: 14 px; OpenCV's windows 3..=23: 14 px.
+    ///
+    /// Every stage of `detect_in` that reads pixels outside the marker is one term; the margin is
+    /// the largest (each is a requirement on its own reads, so they do not add):
+    /// - **threshold and contour**: the marker's dark component covers the reported corners' box
+    ///   plus `EDGE_HALO_PX` (2: the anti-aliased edge pixel and blur); the labeller must see the
+    ///   ring of 1 px around it, and the binary value of each of these pixels reads the box of
+    ///   half the largest threshold window around it (`half`, of
+    ///   [`largest_threshold_window_px`](Self::largest_threshold_window_px); the box is clipped
+    ///   at the window's edge, so a pixel nearer the edge than that may flip): `half + 2 + 1`.
+    /// - **corner moves**: the reported corners may lie away from the corners the stages below
+    ///   start from: the final refinement moves them by at most `refine.max_move_px` (when
+    ///   [`CornerRefinement::Edges`]), and the decode retry on refined corners (cells below 6 px)
+    ///   moved the contour corners by at most `min(refine.max_move_px, 1 + 0.5 · 6)`; `moves`
+    ///   is the sum of the two (refinement refuses larger moves).
+    /// - **refinement reads** (retry and final): each profile starts on a side of the start
+    ///   corners and reads up to `ceil(max(refine.search_px, 2.5) / 0.25) · 0.25 + 2.5` px out
+    ///   (the step search across the edge, then the plateau and the crossing walk at ≤ 2.5 px
+    ///   from the steepest point; the later passes search a shorter range), bilinear sampling
+    ///   reads the next pixel up: `reach + moves + 0.5`, rounded up (the half pixel: a window
+    ///   from `around_points` starts at the pixel holding its edge). The later passes start from
+    ///   the earlier passes' corners, assumed within `moves` of the result too (a pass that
+    ///   moves a corner further is not bounded here; the refinement refuses such a final move).
+    /// - **border rule**: the contour corners must lie `min_distance_to_border` inside the
+    ///   window: `min_distance_to_border + moves + 0.5`, rounded up.
+    /// - decoding samples inside the quad (+ 1 px of bilinear), within the refinement's term;
+    ///   the perimeter rules use the whole image's size, not the window's.
+    pub fn roi_exact_margin_px(&self) -> usize {
+        let threshold = self.largest_threshold_window_px().map_or(0, |w| w / 2 + EDGE_HALO_PX + 1);
+        let r = &self.refine;
+        let retry_move = r.max_move_px.min(1.0 + 0.5 * RETRY_MAX_CELL_PX);
+        let final_move = if self.corner_refinement == CornerRefinement::Edges { r.max_move_px } else { 0.0 };
+        let moves = retry_move + final_move;
+        let range = r.search_px.max(REFINE_PLATEAU_MAX_PX);
+        let reach = (range / REFINE_STEP_PX).ceil() * REFINE_STEP_PX + REFINE_PLATEAU_MAX_PX;
+        let refine = reach + moves + 0.5;
+        let border = self.min_distance_to_border as f64 + moves + 0.5;
+        // the parameters are validated finite and positive; a huge or NaN value saturates (the
+        // margin only grows the window, clipped to the image)
+        let px = |v: f64| if v.is_finite() { v.ceil().min(usize::MAX as f64) as usize } else { usize::MAX };
+        threshold.max(px(refine)).max(px(border))
+    }
+
     /// Checks every field; the detector constructor calls it.
     pub fn validate(&self) -> Result<(), DetectError> {
         let bad = |name: &'static str, reason: &str| Err(DetectError::InvalidParam { name, reason: reason.into() });
@@ -285,12 +342,26 @@ struct Candidate {
 /// for 2 of 263 markers of 20–40 px (recall still above OpenCV's); 0.25 costs 6 + 7 markers.
 const MARGIN_DEFAULT: f64 = 0.35;
 
-/// Margin (px) around a marker inside a [`ArucoDetector::detect_in`] window for which its result
-/// is exactly [`ArucoDetector::detect`]'s: half the largest adaptive-threshold window (the
-/// threshold of a pixel reads that far), plus the corner refinement's reach beyond the marker's
-/// edges, plus the quiet zone the contour needs. 32 px covers OpenCV's largest default window
-/// (23 px) with room for the refinement.
+/// A margin (px) around a marker inside a [`ArucoDetector::detect_in`] window that is enough for
+/// its result to be exactly [`ArucoDetector::detect`]'s with the default parameters and with
+/// OpenCV's default threshold windows (3, 13, 23 px): an upper bound of
+/// [`DetectorParams::roi_exact_margin_px`] for those (14 px for both), kept for callers that do
+/// not know the parameters. Prefer [`DetectorParams::roi_exact_margin_px`], the margin the
+/// parameters actually need.
 pub const ROI_EXACT_MARGIN_PX: usize = 32;
+
+/// Pixels beyond the pixel holding the edge of the reported corners' bounding box that the
+/// marker's dark component may cover (px): the anti-aliased edge pixel (1) and what blur spreads
+/// of the black border across the edge (1; the simulator's motion blur of ≤ 2 px and the
+/// σ ≤ 1.2 px Gaussian blur of the window tests). Used by [`DetectorParams::roi_exact_margin_px`].
+const EDGE_HALO_PX: usize = 2;
+
+/// Step (px) of the edge search along a refinement profile (refine.rs, `edge_offset`: `STEP`).
+const REFINE_STEP_PX: f64 = 0.25;
+
+/// Largest plateau distance of the refinement (px; refine.rs, `refine_corners`: `a` is
+/// `0.5 · cell` clamped to [1, 2.5]; the crossing walk covers `ceil(a / 0.125) · 0.125 ≤ 2.5`).
+const REFINE_PLATEAU_MAX_PX: f64 = 2.5;
 
 /// Largest cell (px) for which an unknown code is decoded again on refined corners: integer
 /// contour corners are off by up to a pixel, which only misplaces the bit samples of small
@@ -459,10 +530,10 @@ impl<'d> ArucoDetector<'d> {
     ///
     /// The size-relative rules (`min/max_marker_perimeter_rate`) use the whole image's size and
     /// every stage works in the image's coordinates, so a marker that lies in the window with a
-    /// margin of at least [`ROI_EXACT_MARGIN_PX`] px (and a quiet zone separating it from other
-    /// dark shapes) gets the same corners, to the bit, as from [`detect`](Self::detect) on the
-    /// whole image. Markers closer than `min_distance_to_border` to the window's edge are not
-    /// reported (they may extend beyond it).
+    /// margin of at least [`DetectorParams::roi_exact_margin_px`] px (and a quiet zone separating
+    /// it from other dark shapes) gets the same corners, to the bit, as from
+    /// [`detect`](Self::detect) on the whole image. Markers closer than `min_distance_to_border`
+    /// to the window's edge are not reported (they may extend beyond it).
     pub fn detect_in(&mut self, img: &GrayImage, roi: PixelRect) -> Result<&[DetectedMarker], DetectError> {
         let (w, h) = (img.width(), img.height());
         if (w as u64).saturating_mul(h as u64) > self.params.max_image_pixels {
