@@ -11,7 +11,7 @@ use touchdown_core::image::GrayImage;
 use touchdown_core::rng::Rng;
 use touchdown_core::{Body, Camera, Ned, Pose};
 use touchdown_sim::camera::{SimCamera, SimCameraConfig};
-use touchdown_sim::render::{RenderError, RenderOptions, Renderer, ned_from_camera};
+use touchdown_sim::render::{BLUR_CELL_PX, RenderError, RenderOptions, Renderer, ned_from_camera};
 use touchdown_sim::scene::{DistractorConfig, PrismConfig, Scene, SceneConfig};
 
 fn shoelace(p: &[[f64; 2]]) -> f64 {
@@ -289,6 +289,99 @@ fn configs_round_trip_through_toml() {
     assert!(toml::from_str::<SimCameraConfig>("hfov = 90.0\n").is_err(), "unknown field");
 }
 
+/// A random flight-like exposure: the vehicle 0.5–20 m above `top_m`, within 3 m of the origin,
+/// tilted up to 20°, any heading; a 5 ms exposure at up to 6 m/s and 60 °/s about any axis.
+fn flight_exposure(rng: &mut Rng, top_m: f64) -> (Pose<Ned, Body>, Pose<Ned, Body>) {
+    let height = top_m + rng.uniform_range(0.5, 20.0);
+    let p0 = vehicle(
+        rng.uniform_range(-3.0, 3.0),
+        rng.uniform_range(-3.0, 3.0),
+        -height,
+        rng.uniform_range(-20.0, 20.0),
+        rng.uniform_range(-20.0, 20.0),
+        rng.uniform_range(0.0, 360.0),
+    );
+    let dp = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.015;
+    let dq = EulerZyx::from_degrees(rng.normal() * 0.15, rng.normal() * 0.15, rng.normal() * 0.15).rotation();
+    let p1: Pose<Ned, Body> = Pose::from_parts(dq * p0.rotation(), p0.translation() + dp);
+    (p0, p1)
+}
+
+/// The true image motion (px) between `c0` and `c1` of the points seen through pixel `(u, v)`
+/// where its ray at `c0` meets the ground and the plane `top_m` above it.
+fn true_motions_px(
+    r: &Renderer,
+    cam: &SimCamera,
+    c0: &Pose<Ned, Camera>,
+    c1: &Pose<Ned, Camera>,
+    u: f64,
+    v: f64,
+    top_m: f64,
+) -> Vec<f64> {
+    let (x, y) = cam.undistort_px(u, v).unwrap();
+    let d = c0.iso.rotation * Vector3::new(x, y, 1.0);
+    let o = c0.iso.translation.vector;
+    let mut out = Vec::new();
+    for plane in [0.0, -top_m] {
+        if d.z <= 0.0 {
+            continue;
+        }
+        let p = o + d * ((plane - o.z) / d.z);
+        let [pu, pv] = r.project_ned(c1, &[p.x, p.y, p.z]).unwrap();
+        out.push((pu - u).hypot(pv - v));
+    }
+    out
+}
+
+/// The per-cell bound ([`Renderer::cell_motion_bound_px`], what the motion blur's sub-frame
+/// count of a 16 × 16 cell comes from) bounds the true image motion at random pixels of random
+/// cells, for the same flight-like exposures, scenes and cameras, and is never looser than the
+/// whole-image bound.
+#[test]
+fn cell_motion_bound_bounds_the_motion_in_its_cell() {
+    let with_prism = SceneConfig {
+        calibration_target: Some(PrismConfig { center_ne_m: [0.5, 1.0], ..Default::default() }),
+        ..Default::default()
+    };
+    let mut rng = Rng::new(78);
+    let (mut worst_ratio, mut gain, mut cases) = (0.0f64, 0.0f64, 0);
+    for (scene_cfg, top_m) in [(SceneConfig::default(), 0.0), (with_prism, 1.8)] {
+        let scene = Scene::new(&scene_cfg, 1).unwrap();
+        for cam_cfg in [SimCameraConfig::default(), SimCameraConfig::paper_table2()] {
+            let cam = SimCamera::new(&cam_cfg.without_noise()).unwrap();
+            let r = Renderer::new(&scene, &cam).unwrap();
+            for _ in 0..10 {
+                let (p0, p1) = flight_exposure(&mut rng, top_m);
+                let (c0, c1) = (ned_from_camera(&cam, &p0), ned_from_camera(&cam, &p1));
+                let whole = r.image_motion_bound_px(&c0, &c1);
+                for _ in 0..60 {
+                    let (cx, cy) = (rng.below(40) as usize, rng.below(30) as usize);
+                    let bound = r.cell_motion_bound_px(&c0, &c1, cx, cy);
+                    assert!(bound <= whole, "cell ({cx}, {cy}): {bound} > whole-image bound {whole}");
+                    gain += bound / whole;
+                    cases += 1;
+                    let c = BLUR_CELL_PX as f64;
+                    for _ in 0..40 {
+                        let u = cx as f64 * c - 0.5 + rng.uniform_range(0.0, c);
+                        let v = cy as f64 * c - 0.5 + rng.uniform_range(0.0, c);
+                        for moved in true_motions_px(&r, &cam, &c0, &c1, u, v, top_m) {
+                            worst_ratio = worst_ratio.max(moved / bound);
+                            assert!(
+                                moved <= bound,
+                                "cell ({cx}, {cy}) ({u:.2}, {v:.2}) moved {moved:.4} > {bound:.4} px"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    eprintln!(
+        "largest true motion / cell bound {worst_ratio:.3}; cell / whole-image bound {:.3} on average",
+        gain / cases as f64
+    );
+}
+
 /// The grid-based motion bound bounds the true image motion of scene points everywhere in the
 /// image, not only at its grid nodes: thousands of random pixels, for exposures of flight-like
 /// pose changes (translation, tilt, yaw), over the ground and over the prism's top, with the
@@ -310,36 +403,14 @@ fn motion_bound_bounds_the_motion_between_grid_nodes() {
             let cam = SimCamera::new(&cam_cfg.without_noise()).unwrap();
             let r = Renderer::new(&scene, &cam).unwrap();
             for _ in 0..12 {
-                let height = top_m + rng.uniform_range(0.5, 20.0);
-                let p0 = vehicle(
-                    rng.uniform_range(-3.0, 3.0),
-                    rng.uniform_range(-3.0, 3.0),
-                    -height,
-                    rng.uniform_range(-20.0, 20.0),
-                    rng.uniform_range(-20.0, 20.0),
-                    rng.uniform_range(0.0, 360.0),
-                );
-                // a 5 ms exposure at up to 6 m/s and 60 °/s about any axis
-                let dp = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.015;
-                let dq =
-                    EulerZyx::from_degrees(rng.normal() * 0.15, rng.normal() * 0.15, rng.normal() * 0.15).rotation();
-                let p1: Pose<Ned, Body> = Pose::from_parts(dq * p0.rotation(), p0.translation() + dp);
+                let (p0, p1) = flight_exposure(&mut rng, top_m);
                 let (c0, c1) = (ned_from_camera(&cam, &p0), ned_from_camera(&cam, &p1));
                 let bound = r.image_motion_bound_px(&c0, &c1);
                 tightness += bound / r.image_motion_bound_analytic_px(&c0, &c1);
                 cases += 1;
                 for _ in 0..3000 {
                     let (u, v) = (rng.uniform_range(-0.5, 639.5), rng.uniform_range(-0.5, 479.5));
-                    let (x, y) = cam.undistort_px(u, v).unwrap();
-                    let d = c0.iso.rotation * Vector3::new(x, y, 1.0);
-                    let o = c0.iso.translation.vector;
-                    for plane in [0.0, -top_m] {
-                        if d.z <= 0.0 {
-                            continue;
-                        }
-                        let p = o + d * ((plane - o.z) / d.z);
-                        let [pu, pv] = r.project_ned(&c1, &[p.x, p.y, p.z]).unwrap();
-                        let moved = (pu - u).hypot(pv - v);
+                    for moved in true_motions_px(&r, &cam, &c0, &c1, u, v, top_m) {
                         worst_ratio = worst_ratio.max(moved / bound);
                         assert!(moved <= bound, "pixel ({u:.1}, {v:.1}) moved {moved:.4} px > bound {bound:.4} px");
                     }

@@ -10,7 +10,7 @@ use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::rng::Rng;
 use touchdown_core::{Body, Camera, Ned, Pose};
 use touchdown_sim::camera::{SimCamera, SimCameraConfig};
-use touchdown_sim::render::{Renderer, ned_from_camera};
+use touchdown_sim::render::{BLUR_CELL_PX, Renderer, ned_from_camera};
 use touchdown_sim::scene::{Scene, SceneConfig};
 
 /// The busy scene of `common` on the textured ground, so that windows cut through every kind of
@@ -96,6 +96,16 @@ fn cases() -> Vec<Case> {
             start: pc(&cam, vehicle(0.5, 2.0, -6.0, 5.0, -10.0, 30.0)),
             end: Some(pc(&cam, vehicle(0.55, 2.03, -6.0, 5.5, -10.0, 30.5))),
         },
+        Case {
+            // a landing's descent (1.5 m/s, 20 °/s of yaw over 5 ms): sub-pixel blur at the
+            // image centre, several sub-frames at its edges, so cells of different counts meet
+            // inside the windows
+            name: "descent, cells of different sub-frame counts",
+            scene: default_scene.clone(),
+            camera: cam.clone(),
+            start: pc(&cam, vehicle(0.2, 0.1, -5.0, 1.0, -1.0, 40.0)),
+            end: Some(pc(&cam, vehicle(0.2, 0.1, -4.9925, 1.0, -1.0, 40.1))),
+        },
     ]
 }
 
@@ -106,6 +116,26 @@ fn render(r: &mut Renderer, c: &Case, seed: u64, out: &mut GrayImage) -> Rng {
         None => r.render(&c.start, &mut rng, out).unwrap(),
     }
     rng
+}
+
+/// The pixels a motion-blurred render of `rect` shades over all its sub-frames (each pixel as
+/// many times as its cell's sub-frame count; one for a still frame), and the largest count.
+fn sub_frame_work(r: &Renderer, c: &Case, rect: &PixelRect) -> (usize, usize) {
+    let Some(end) = c.end else { return (rect.area(), 1) };
+    if rect.is_empty() {
+        return (0, 0);
+    }
+    let cell = BLUR_CELL_PX;
+    let (mut shaded, mut most) = (0, 0);
+    for cy in rect.y0 / cell..rect.y1().div_ceil(cell) {
+        for cx in rect.x0 / cell..rect.x1().div_ceil(cell) {
+            let n = r.cell_motion_blur_samples(&c.start, &end, cx, cy);
+            let px = PixelRect { x0: cx * cell, y0: cy * cell, width: cell, height: cell }.intersect(rect).area();
+            shaded += n * px;
+            most = most.max(n);
+        }
+    }
+    (shaded, most)
 }
 
 /// For every case and window: the windowed frame is the whole frame masked, byte for byte, with
@@ -132,11 +162,16 @@ fn window_render_is_the_whole_render_masked() {
             let differ = img.data().iter().zip(expect.data()).filter(|(a, b)| a != b).count();
             assert_eq!(differ, 0, "{}: window {win:?}: {differ} pixels differ from the whole frame", c.name);
             assert_eq!(rng.next_u64(), rng_whole.clone().next_u64(), "{}: the generator advanced differently", c.name);
-            // the work is the window's: every shaded pixel is one of its pixels, in each sub-frame
+            // the work is the window's: every shaded pixel is one of its pixels, in each of its
+            // cell's sub-frames
             let clipped = win.intersect(&PixelRect::full(640, 480));
             let stats = win_r.last_stats();
-            assert_eq!(stats.passes, blur, "{}: {win:?}", c.name);
-            assert_eq!(stats.pixels_shaded, clipped.area() * blur, "{}: {win:?}", c.name);
+            let (shaded, most) = sub_frame_work(&whole_r, &c, &clipped);
+            assert_eq!(stats.pixels_shaded, shaded, "{}: {win:?}", c.name);
+            assert!(most <= blur && (clipped.is_empty() || stats.passes >= most), "{}: {win:?} {stats:?}", c.name);
+            if clipped.area() == 1 {
+                assert_eq!(stats.passes, most, "{}: one pixel, one cell", c.name);
+            }
         }
         // a fresh renderer (no tiles baked) gives the same window
         let win = PixelRect { x0: 240, y0: 160, width: 160, height: 160 };
@@ -148,7 +183,15 @@ fn window_render_is_the_whole_render_masked() {
         win_r.set_window(None);
         render(&mut win_r, &c, 7, &mut img);
         assert_eq!(img, whole, "{}: None after windows", c.name);
-        assert_eq!(win_r.last_stats().pixels_shaded, 640 * 480 * blur);
+        let (shaded, most) = sub_frame_work(&whole_r, &c, &PixelRect::full(640, 480));
+        assert_eq!(win_r.last_stats().pixels_shaded, shaded);
+        assert_eq!(most, blur, "{}: the whole image's count is its most blurred cell's", c.name);
+        if c.name.starts_with("descent") {
+            assert!(shaded < 640 * 480 * blur, "{}: the counts differ from cell to cell", c.name);
+        }
+        if c.end.is_some() {
+            eprintln!("{}: {} sub-frames of {} pixels, at most {blur}", c.name, shaded, 640 * 480);
+        }
         rng_whole.next_u64();
     }
 }
@@ -186,10 +229,17 @@ fn window_radiance_is_exact_and_zero_outside() {
     assert!(r.render_radiance(&buried).unwrap().iter().all(|&v| v == 0.0));
 }
 
-/// Windowed frames are the same on 1 and 2 threads.
+/// Windowed frames are the same on 1 and 2 threads (fast motion; cells of different sub-frame
+/// counts).
 #[test]
 fn window_render_is_thread_count_independent() {
-    let c = &cases()[3];
+    let all = cases();
+    for c in [&all[3], &all[5]] {
+        thread_count_independent(c);
+    }
+}
+
+fn thread_count_independent(c: &Case) {
     let win = PixelRect { x0: 200, y0: 150, width: 190, height: 170 };
     let run = |threads: usize| -> GrayImage {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();

@@ -37,8 +37,28 @@
 //! step above is a function of the pixel alone (its rays, the pose, the texture), and the noise
 //! of row `j` is the stream `Rng::derive(frame_seed, j)` consumed left to right, advanced past
 //! the columns left of the window, so inside the window the frame is the whole frame's, byte for
-//! byte (`tests/render_window.rs`); the number of motion-blur sub-frames stays the whole image's
-//! bound for the same reason. [`Renderer::last_stats`] counts the work done.
+//! byte (`tests/render_window.rs`); the number of motion-blur sub-frames of a pixel is its cell's
+//! (below) for the same reason. [`Renderer::last_stats`] counts the work done.
+//!
+//! # Motion blur
+//! [`Renderer::render_motion`] averages, for each pixel, sub-frames rendered at the centres of
+//! equal shares of the exposure (poses interpolated linearly in position, spherically in
+//! attitude). How many is decided per cell of [`BLUR_CELL_PX`] × [`BLUR_CELL_PX`] pixels
+//! (aligned to pixel (0, 0), one band of rows high): enough that consecutive sub-frames are at
+//! most [`MAX_BLUR_SAMPLE_SPACING_PX`] apart by the cell's own motion bound
+//! ([`Renderer::cell_motion_bound_px`]: the whole-image bound's construction on the cell's four
+//! corners), at most the camera's `motion_blur_samples`. Until session 4 the whole image took
+//! the count of its worst corner, so the tracking window in the image centre — where a
+//! descent's or a yaw's image motion is a fraction of the corners' — was rendered up to 8 times
+//! for sub-pixel blur. A pass renders only the cells that have its time (a cell of `n`
+//! sub-frames has the times `(2k + 1)/(2n)`; passes of equal times are shared), and a cell adds
+//! its sub-frames in the order of `k` with the weight `1/n`, so a cell is the same whichever
+//! cells share its passes, and a still exposure (start = end) is the still frame to the bit.
+//! Where a cell needs the whole image's count its pixels are the session-3 render's bit for bit;
+//! a cell with less motion takes fewer sub-frames, and its error against a brute-force
+//! reference (128 sub-frames, every pixel supersampled) is one still frame's anti-aliasing
+//! rather than an average over several lattice positions: `tests/render_blur.rs` states and
+//! asserts the bounds (mean, max radiance error; 50 % crossing of the marker's edges).
 //!
 //! # Special poses
 //! - Rays pointing at or above the horizon see the sky (uniform radiance `light.sky_radiance`).
@@ -228,6 +248,8 @@ pub struct Renderer {
     radiance: Vec<f32>,
     /// Accumulator for motion blur.
     accum: Vec<f32>,
+    /// The part of `accum` that may hold non-zero values (the last motion-blurred window).
+    accum_dirty: PixelRect,
     /// Largest |(x, y)| of a normalised pixel-corner ray: the tangent of the widest field angle.
     max_ray_slope: f64,
     sensor: Sensor,
@@ -243,12 +265,13 @@ pub struct Renderer {
 
 /// Work counters of the last [`Renderer::render`], [`Renderer::render_motion`] or
 /// [`Renderer::render_radiance`] call (summed over motion-blur sub-frames): what sensor windowing
-/// saves, counted rather than timed.
+/// and the per-cell sub-frame count save, counted rather than timed.
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
 pub struct RenderStats {
-    /// Radiance passes (1, or the motion-blur sub-frames).
+    /// Radiance passes: 1, or the distinct sub-frame times of a motion-blurred frame's cells
+    /// (each pass shades only the cells that have its time).
     pub passes: usize,
-    /// Pixels shaded, over all passes.
+    /// Pixels shaded, over all passes (a motion-blurred pixel once per sub-frame of its cell).
     pub pixels_shaded: usize,
     /// Of those, pixels that took the exact path (traced corners, maybe supersampled).
     pub pixels_exact: usize,
@@ -347,6 +370,7 @@ impl Renderer {
             pyramid: TexturePyramid::new(scene, cache.clone()),
             radiance: vec![0.0; w * h],
             accum: vec![0.0; w * h],
+            accum_dirty: PixelRect::default(),
             sensor: Sensor::new(camera.config()),
             window: None,
             radiance_dirty: PixelRect::default(),
@@ -420,49 +444,109 @@ impl Renderer {
     /// leaves the front of the camera the analytic bound
     /// ([`Renderer::image_motion_bound_analytic_px`]) is used.
     pub fn image_motion_bound_px(&self, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>) -> f64 {
-        let top_m = self.scene.prism().map_or(0.0, |p| p.height_m);
-        let height_m = -start.translation().z.max(end.translation().z) - top_m;
-        if height_m.is_nan() || height_m <= 0.05 {
+        let Some(motion) = MotionField::new(self, start, end) else {
             return f64::INFINITY;
-        }
+        };
         let (w, h) = (self.width, self.height);
         let grid = |n: usize| -> Vec<usize> {
             (0..=n).step_by(MOTION_GRID_PX).chain((!n.is_multiple_of(MOTION_GRID_PX)).then_some(n)).collect()
         };
         let (cols, rows) = (grid(w), grid(h));
-        let (rs, re_inv) = (start.iso.rotation, end.iso.rotation.inverse());
-        let (os, oe) = (start.iso.translation.vector, end.iso.translation.vector);
-        let model = self.camera.model();
-        let planes_d: &[f64] = if top_m > 0.0 { &[0.0, -top_m] } else { &[0.0] };
+        let nodes = rows.iter().flat_map(|&cj| cols.iter().map(move |&ci| (ci, cj)));
+        self.bound_from_nodes(start, end, nodes.map(|(ci, cj)| motion.at_corner(self, ci, cj)))
+    }
+
+    /// 1.25 × the largest of the grid nodes' motions (px) + 0.01 px, or the analytic bound when
+    /// a node has none (a point leaves the front of the camera).
+    fn bound_from_nodes(
+        &self,
+        start: &Pose<Ned, Camera>,
+        end: &Pose<Ned, Camera>,
+        nodes: impl IntoIterator<Item = Option<f64>>,
+    ) -> f64 {
         let mut worst = 0.0f64;
-        for &cj in &rows {
-            for &ci in &cols {
-                let Some(ray) = self.corner_rays.get(cj * (w + 1) + ci) else { continue };
-                let px = [ci as f64 - 0.5, cj as f64 - 0.5];
-                let d = rs * Vector3::new(ray[0], ray[1], ray[2]);
-                // the point at infinity: rotation only; then where the ray meets each plane
-                let far = re_inv * d;
-                let mut pts = [[far.x, far.y, far.z]; 3];
-                let mut n = 1;
-                if d.z > 0.0 {
-                    for &plane in planes_d {
-                        let t = (plane - os.z) / d.z;
-                        if t > 0.0 {
-                            let q = re_inv * (os + d * t - oe);
-                            pts[n] = [q.x, q.y, q.z];
-                            n += 1;
-                        }
-                    }
-                }
-                for q in &pts[..n] {
-                    match model.project(q) {
-                        Some(p) => worst = worst.max((p[0] - px[0]).hypot(p[1] - px[1])),
-                        None => return self.image_motion_bound_analytic_px(start, end),
-                    }
-                }
+        for m in nodes {
+            match m {
+                Some(m) => worst = worst.max(m),
+                None => return self.image_motion_bound_analytic_px(start, end),
             }
         }
         1.25 * worst + 0.01
+    }
+
+    /// An upper bound (px) on how far any visible scene point seen by a pixel of the
+    /// [`BLUR_CELL_PX`]-square cell `(cell_x, cell_y)` (pixels `[16·cell_x, 16·cell_x + 16)` ×
+    /// `[16·cell_y, 16·cell_y + 16)`, clipped to the image) moves in the image between `start` and
+    /// `end`: the bound of [`Renderer::image_motion_bound_px`] with the cell's four corners as the
+    /// grid (1.25 × their largest motion + 0.01 px; the motion field is smooth over 16 px, where
+    /// the whole-image bound trusts it over 40 px), or the analytic whole-image bound where a
+    /// point leaves the front of the camera. Infinite as the whole-image bound is.
+    pub fn cell_motion_bound_px(
+        &self,
+        start: &Pose<Ned, Camera>,
+        end: &Pose<Ned, Camera>,
+        cell_x: usize,
+        cell_y: usize,
+    ) -> f64 {
+        let Some(motion) = MotionField::new(self, start, end) else {
+            return f64::INFINITY;
+        };
+        let (c0, c1) = ((cell_x * BLUR_CELL_PX).min(self.width), ((cell_x + 1) * BLUR_CELL_PX).min(self.width));
+        let (r0, r1) = ((cell_y * BLUR_CELL_PX).min(self.height), ((cell_y + 1) * BLUR_CELL_PX).min(self.height));
+        let corners = [(c0, r0), (c1, r0), (c0, r1), (c1, r1)];
+        self.bound_from_nodes(start, end, corners.map(|(ci, cj)| motion.at_corner(self, ci, cj)))
+    }
+
+    /// Number of sub-frames [`Renderer::render_motion`] averages for the pixels of the
+    /// [`BLUR_CELL_PX`]-square cell `(cell_x, cell_y)`: enough that consecutive sub-frames are at
+    /// most [`MAX_BLUR_SAMPLE_SPACING_PX`] apart by [`Renderer::cell_motion_bound_px`], at least
+    /// 1, at most the camera's `motion_blur_samples`.
+    pub fn cell_motion_blur_samples(
+        &self,
+        start: &Pose<Ned, Camera>,
+        end: &Pose<Ned, Camera>,
+        cell_x: usize,
+        cell_y: usize,
+    ) -> usize {
+        self.sub_frames_for(self.cell_motion_bound_px(start, end, cell_x, cell_y))
+    }
+
+    /// Sub-frames for an image motion bound (px).
+    fn sub_frames_for(&self, motion_px: f64) -> usize {
+        let max = self.camera.config().motion_blur_samples.max(1) as usize;
+        if !motion_px.is_finite() {
+            return max;
+        }
+        ((motion_px / MAX_BLUR_SAMPLE_SPACING_PX).ceil() as usize).clamp(1, max)
+    }
+
+    /// The sub-frame count of every [`BLUR_CELL_PX`] cell that meets `win` (non-empty), row-major
+    /// over the cells `cx0..cx0 + ncx` × `cy0..cy0 + ncy`: the values of
+    /// [`Renderer::cell_motion_blur_samples`], with each corner's motion computed once.
+    fn cell_sub_frames(&self, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>, win: &PixelRect) -> CellCounts {
+        let (cx0, cy0) = (win.x0 / BLUR_CELL_PX, win.y0 / BLUR_CELL_PX);
+        let (ncx, ncy) = (win.x1().div_ceil(BLUR_CELL_PX) - cx0, win.y1().div_ceil(BLUR_CELL_PX) - cy0);
+        let uniform = |n: usize| CellCounts { cx0, cy0, ncx, ncy, n: vec![n; ncx * ncy] };
+        let Some(motion) = MotionField::new(self, start, end) else {
+            return uniform(self.sub_frames_for(f64::INFINITY));
+        };
+        // corner motions of the cells' grid lines (clipped to the image), row-major
+        let node = |k: usize, n: usize| (k * BLUR_CELL_PX).min(n);
+        let mut nodes = Vec::with_capacity((ncx + 1) * (ncy + 1));
+        for b in 0..=ncy {
+            for a in 0..=ncx {
+                nodes.push(motion.at_corner(self, node(cx0 + a, self.width), node(cy0 + b, self.height)));
+            }
+        }
+        let mut n = Vec::with_capacity(ncx * ncy);
+        for b in 0..ncy {
+            for a in 0..ncx {
+                let k = b * (ncx + 1) + a;
+                let corners = [nodes[k], nodes[k + 1], nodes[k + ncx + 1], nodes[k + ncx + 2]];
+                n.push(self.sub_frames_for(self.bound_from_nodes(start, end, corners)));
+            }
+        }
+        CellCounts { cx0, cy0, ncx, ncy, n }
     }
 
     /// The analytic bound of [`Renderer::image_motion_bound_px`], looser but valid for any
@@ -491,18 +575,14 @@ impl Renderer {
     /// in the image, at least 1 (no measurable motion: one render at mid-exposure), at most the
     /// camera's `motion_blur_samples`.
     pub fn motion_blur_samples(&self, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>) -> usize {
-        let max = self.camera.config().motion_blur_samples.max(1) as usize;
-        let motion_px = self.image_motion_bound_px(start, end);
-        if !motion_px.is_finite() {
-            return max;
-        }
-        ((motion_px / MAX_BLUR_SAMPLE_SPACING_PX).ceil() as usize).clamp(1, max)
+        self.sub_frames_for(self.image_motion_bound_px(start, end))
     }
 
-    /// Renders one frame with motion blur: the average of [`Renderer::motion_blur_samples`]
-    /// sub-frames at poses interpolated (linearly in position, spherically in attitude) between
-    /// the camera pose at the start and at the end of the exposure, each at the centre of its
-    /// share of the exposure.
+    /// Renders one frame with motion blur: each pixel is the average of its cell's
+    /// [`Renderer::cell_motion_blur_samples`] sub-frames at poses interpolated (linearly in
+    /// position, spherically in attitude) between the camera pose at the start and at the end of
+    /// the exposure, each at the centre of its share of the exposure (module docs, "Motion
+    /// blur").
     pub fn render_motion(
         &mut self,
         start: &Pose<Ned, Camera>,
@@ -510,31 +590,91 @@ impl Renderer {
         rng: &mut Rng,
         out: &mut GrayImage,
     ) -> Result<(), RenderError> {
+        self.motion_pass(start, end)?;
+        let seed = rng.next_u64();
+        self.sensor.expose_window(&self.accum, self.width, seed, Some(self.active_window()), out);
+        Ok(())
+    }
+
+    /// The linear radiance of [`Renderer::render_motion`]'s frame (before the sensor), row-major,
+    /// `W × H`: inside the window the whole frame's values, 0 outside.
+    pub fn render_motion_radiance(
+        &mut self,
+        start: &Pose<Ned, Camera>,
+        end: &Pose<Ned, Camera>,
+    ) -> Result<&[f32], RenderError> {
+        self.motion_pass(start, end)?;
+        Ok(&self.accum)
+    }
+
+    /// The motion-blurred radiance of the window into `self.accum` (0 outside it).
+    fn motion_pass(&mut self, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>) -> Result<(), RenderError> {
         self.stats = RenderStats::default();
-        // the sub-frame count comes from the whole image's motion, whatever the window, so that
-        // the window's pixels are the whole frame's
-        let n = self.motion_blur_samples(start, end);
+        for p in [start, end] {
+            let iso = &p.iso;
+            if !(iso.translation.vector.iter().all(|c| c.is_finite())
+                && iso.rotation.coords.iter().all(|c| c.is_finite()))
+            {
+                return Err(RenderError::NonFinitePose);
+            }
+        }
         let win = self.active_window();
         let w = self.width;
         let mut accum = std::mem::take(&mut self.accum);
-        // only the window's accumulator is used (the sensor reads nothing else)
+        if !win.contains_rect(&self.accum_dirty) {
+            let dirty = self.accum_dirty;
+            for_window_rows(&mut accum, w, &dirty, |_, a| a.fill(0.0));
+        }
+        self.accum_dirty = win;
         for_window_rows(&mut accum, w, &win, |_, a| a.fill(0.0));
-        for k in 0..n {
-            let s = (k as f64 + 0.5) / n as f64;
+        if win.is_empty() {
+            self.accum = accum;
+            return Ok(());
+        }
+        // each cell's count comes from its own motion bound: a function of the cell and the
+        // poses, not of the window, so that the window's pixels are the whole frame's
+        let counts = self.cell_sub_frames(start, end, &win);
+        // the distinct sub-frame times (2k + 1) / (2n) of the counts present, as fractions, in
+        // increasing order: a cell adds its sub-frames in the order of its k, whatever else the
+        // window holds
+        let mut present = counts.n.clone();
+        present.sort_unstable();
+        present.dedup();
+        let mut times: Vec<(usize, usize)> =
+            present.iter().flat_map(|&n| (0..n).map(move |k| (2 * k + 1, 2 * n))).collect();
+        times.sort_by(|a, b| (a.0 * b.1).cmp(&(b.0 * a.1)));
+        times.dedup_by(|a, b| a.0 * b.1 == b.0 * a.1);
+        let mut active = vec![false; counts.n.len()];
+        for (num, den) in times {
+            // a cell of n sub-frames has this time when num/den = (2k + 1)/(2n) for some k
+            let mut region: Option<PixelRect> = None;
+            for (k, (on, &n)) in active.iter_mut().zip(&counts.n).enumerate() {
+                let q = num * 2 * n;
+                *on = q % den == 0 && (q / den) % 2 == 1;
+                if *on {
+                    let cell = counts.cell_rect(k).intersect(&win);
+                    region = Some(region.map_or(cell, |r| bounding_rect(&r, &cell)));
+                }
+            }
+            let Some(region) = region else { continue };
+            // the same value as (k + 0.5) / n: both are the correctly rounded fraction
+            let s = num as f64 / den as f64;
             let pose: Pose<Ned, Camera> = Pose::from_isometry(interpolate(&start.iso, &end.iso, s));
-            let r = self.radiance_pass(&pose);
-            if let Err(e) = r {
+            let mask = CellMask { counts: &counts, active: &active };
+            if let Err(e) = self.radiance_pass_in(&pose, region, Some(&mask)) {
                 self.accum = accum;
                 return Err(e);
             }
             let radiance = &self.radiance;
-            for_window_rows(&mut accum, w, &win, |j, a| {
-                let src = &radiance[j * w + win.x0..j * w + win.x1()];
-                a.iter_mut().zip(src).for_each(|(a, &l)| *a += l / n as f32);
+            for_window_rows(&mut accum, w, &region, |j, a| {
+                for (c, n, run) in mask.runs(j, &region) {
+                    let src = &radiance[j * w + run.start..j * w + run.end];
+                    let dst = &mut a[run.start - region.x0..run.end - region.x0];
+                    debug_assert!(counts.n[c] == n);
+                    dst.iter_mut().zip(src).for_each(|(a, &l)| *a += l / n as f32);
+                }
             });
         }
-        let seed = rng.next_u64();
-        self.sensor.expose_window(&accum, self.width, seed, Some(win), out);
         self.accum = accum;
         Ok(())
     }
@@ -550,6 +690,19 @@ impl Renderer {
     /// One radiance pass over the window into `self.radiance` (0 outside the window); adds to
     /// the work counters.
     fn radiance_pass(&mut self, ned_from_camera: &Pose<Ned, Camera>) -> Result<(), RenderError> {
+        let win = self.active_window();
+        self.radiance_pass_in(ned_from_camera, win, None)
+    }
+
+    /// One radiance pass over the pixels of `region` (inside the window) and, with a `mask`,
+    /// only of its active cells, into `self.radiance`: 0 outside the window, the values of other
+    /// passes elsewhere in it. Adds to the work counters.
+    fn radiance_pass_in(
+        &mut self,
+        ned_from_camera: &Pose<Ned, Camera>,
+        region: PixelRect,
+        mask: Option<&CellMask<'_>>,
+    ) -> Result<(), RenderError> {
         let iso = &ned_from_camera.iso;
         let finite =
             iso.translation.vector.iter().all(|c| c.is_finite()) && iso.rotation.coords.iter().all(|c| c.is_finite());
@@ -581,12 +734,13 @@ impl Renderer {
         }
         self.radiance_dirty = win;
         self.stats.passes += 1;
+        let region = region.intersect(&win);
         if buried {
             // the ground is opaque: every ray is dark
-            for_window_rows(&mut self.radiance, w, &win, |_, row| row.fill(0.0));
+            for_window_rows(&mut self.radiance, w, &region, |_, row| row.fill(0.0));
             return Ok(());
         }
-        if win.is_empty() {
+        if region.is_empty() {
             return Ok(());
         }
         let plane = GroundPlane::new(&self.scene, &r, &o, prism_window, self.options.supersample_all);
@@ -594,7 +748,7 @@ impl Renderer {
         let textured = self.scene.is_textured();
         self.pyramid.begin_frame([o.x, o.y]);
         if textured {
-            let rects = self.tile_rects(&plane, &win);
+            let rects = self.tile_rects(&plane, &region);
             self.stats.tiles_baked += self.pyramid.prepare(&self.scene, &rects, MAX_TILE_TABLE);
         }
         // 2. shade the rows
@@ -613,10 +767,9 @@ impl Renderer {
             pattern: &self.pattern,
             width: w,
         };
-        // the bands of BAND_ROWS rows (aligned to row 0) that meet the window
-        let (b0, b1) = (win.y0 / BAND_ROWS, win.y1().div_ceil(BAND_ROWS));
+        // the bands of BAND_ROWS rows (aligned to row 0) that meet the region
+        let (b0, b1) = (region.y0 / BAND_ROWS, region.y1().div_ceil(BAND_ROWS));
         let rows_end = (b1 * BAND_ROWS).min(self.height) * w;
-        let cols = win.x0..win.x1();
         let (missed, counts): (Vec<TileKey>, PassCounts) = self.radiance[b0 * BAND_ROWS * w..rows_end]
             .par_chunks_mut(w * BAND_ROWS)
             .enumerate()
@@ -624,9 +777,18 @@ impl Renderer {
                 || self.scratch.take(w),
                 |scratch, (b, band)| {
                     let j0 = (b0 + b) * BAND_ROWS;
-                    let rows = win.y0.max(j0) - j0..win.y1().min(j0 + BAND_ROWS) - j0;
+                    let rows = region.y0.max(j0) - j0..region.y1().min(j0 + BAND_ROWS) - j0;
                     let mut missed = Vec::new();
-                    let counts = ctx.shade_band(j0, band, rows, cols.clone(), scratch.get(w), &mut missed);
+                    let mut counts = PassCounts::default();
+                    let mut shade = |cols: Range<usize>| {
+                        let c = ctx.shade_band(j0, band, rows.clone(), cols, scratch.get(w), &mut missed);
+                        counts = PassCounts { shaded: counts.shaded + c.shaded, exact: counts.exact + c.exact };
+                    };
+                    match mask {
+                        None => shade(region.x0..region.x1()),
+                        // the band is one row of cells: its runs of active cells
+                        Some(m) => m.runs(j0, &region).for_each(|(.., run)| shade(run)),
+                    }
                     (missed, counts)
                 },
             )
@@ -773,6 +935,147 @@ impl Renderer {
             .is_some_and(|c| c.iter().all(|p| p[0] >= -0.5 && p[0] <= w - 0.5 && p[1] >= -0.5 && p[1] <= h - 0.5))
     }
 }
+
+/// Side (px) of the square cells, aligned to pixel (0, 0), each of which gets its own number of
+/// motion-blur sub-frames ([`Renderer::cell_motion_blur_samples`]). Equal to the rows of a band
+/// of the pixel pass, so that a band is one row of cells.
+pub const BLUR_CELL_PX: usize = 16;
+
+/// The pose change of one exposure, as the motion bounds follow points with it.
+struct MotionField {
+    /// NED ← camera rotation at the start, and camera ← NED at the end.
+    rs: nalgebra::UnitQuaternion<f64>,
+    re_inv: nalgebra::UnitQuaternion<f64>,
+    /// Camera centres at the start and at the end (NED, m).
+    os: Vector3<f64>,
+    oe: Vector3<f64>,
+    /// Down coordinates (m) of the planes a visible point lies between: the ground and, with a
+    /// prism, its top.
+    planes_d: [f64; 2],
+    n_planes: usize,
+}
+
+impl MotionField {
+    /// `None` when the camera is within 5 cm of the top of the highest object (no bound).
+    fn new(r: &Renderer, start: &Pose<Ned, Camera>, end: &Pose<Ned, Camera>) -> Option<Self> {
+        let top_m = r.scene.prism().map_or(0.0, |p| p.height_m);
+        let height_m = -start.translation().z.max(end.translation().z) - top_m;
+        if height_m.is_nan() || height_m <= 0.05 {
+            return None;
+        }
+        Some(Self {
+            rs: start.iso.rotation,
+            re_inv: end.iso.rotation.inverse(),
+            os: start.iso.translation.vector,
+            oe: end.iso.translation.vector,
+            planes_d: [0.0, -top_m],
+            n_planes: if top_m > 0.0 { 2 } else { 1 },
+        })
+    }
+
+    /// The largest image motion (px) of the points seen through pixel corner `(ci, cj)` (corner
+    /// grid index: the corner at pixel coordinates `(ci − ½, cj − ½)`) at infinity and where its
+    /// ray meets each plane; `None` when one of them leaves the front of the camera.
+    fn at_corner(&self, r: &Renderer, ci: usize, cj: usize) -> Option<f64> {
+        let Some(ray) = r.corner_rays.get(cj * (r.width + 1) + ci) else {
+            return Some(0.0);
+        };
+        let px = [ci as f64 - 0.5, cj as f64 - 0.5];
+        let model = r.camera.model();
+        let d = self.rs * Vector3::new(ray[0], ray[1], ray[2]);
+        // the point at infinity: rotation only; then where the ray meets each plane
+        let far = self.re_inv * d;
+        let mut pts = [[far.x, far.y, far.z]; 3];
+        let mut n = 1;
+        if d.z > 0.0 {
+            for &plane in &self.planes_d[..self.n_planes] {
+                let t = (plane - self.os.z) / d.z;
+                if t > 0.0 {
+                    let q = self.re_inv * (self.os + d * t - self.oe);
+                    pts[n] = [q.x, q.y, q.z];
+                    n += 1;
+                }
+            }
+        }
+        let mut worst = 0.0f64;
+        for q in &pts[..n] {
+            let p = model.project(q)?;
+            worst = worst.max((p[0] - px[0]).hypot(p[1] - px[1]));
+        }
+        Some(worst)
+    }
+}
+
+/// The smallest rectangle holding two non-empty rectangles.
+fn bounding_rect(a: &PixelRect, b: &PixelRect) -> PixelRect {
+    let (x0, y0) = (a.x0.min(b.x0), a.y0.min(b.y0));
+    PixelRect { x0, y0, width: a.x1().max(b.x1()) - x0, height: a.y1().max(b.y1()) - y0 }
+}
+
+/// The cells of a [`CellCounts`] a pass shades.
+struct CellMask<'a> {
+    counts: &'a CellCounts,
+    /// Per cell of `counts`: shaded by this pass.
+    active: &'a [bool],
+}
+
+impl CellMask<'_> {
+    /// The runs of columns of row `j` inside `rect` that belong to active cells, merged over
+    /// neighbouring cells of the same count: `(first cell index, count, columns)`.
+    fn runs(&self, j: usize, rect: &PixelRect) -> impl Iterator<Item = (usize, usize, Range<usize>)> + '_ {
+        let c = self.counts;
+        let cy = j / BLUR_CELL_PX;
+        let row = cy.checked_sub(c.cy0).filter(|&b| b < c.ncy);
+        let (x0, x1) = (rect.x0, rect.x1());
+        let mut a = 0;
+        std::iter::from_fn(move || {
+            let b = row?;
+            while a < c.ncx {
+                let k = b * c.ncx + a;
+                let start = ((c.cx0 + a) * BLUR_CELL_PX).max(x0);
+                if !self.active[k] || start >= x1 {
+                    a += 1;
+                    continue;
+                }
+                let n = c.n[k];
+                a += 1;
+                while a < c.ncx && self.active[b * c.ncx + a] && c.n[b * c.ncx + a] == n {
+                    a += 1;
+                }
+                let end = ((c.cx0 + a) * BLUR_CELL_PX).min(x1);
+                if end > start {
+                    return Some((k, n, start..end));
+                }
+            }
+            None
+        })
+    }
+}
+
+/// Sub-frame counts of the [`BLUR_CELL_PX`] cells `cx0..cx0 + ncx` × `cy0..cy0 + ncy`.
+struct CellCounts {
+    cx0: usize,
+    cy0: usize,
+    ncx: usize,
+    ncy: usize,
+    /// Row-major counts.
+    n: Vec<usize>,
+}
+
+impl CellCounts {
+    /// The pixels of cell `k` (not clipped to the image).
+    fn cell_rect(&self, k: usize) -> PixelRect {
+        let (a, b) = (k % self.ncx.max(1), k / self.ncx.max(1));
+        PixelRect {
+            x0: (self.cx0 + a) * BLUR_CELL_PX,
+            y0: (self.cy0 + b) * BLUR_CELL_PX,
+            width: BLUR_CELL_PX,
+            height: BLUR_CELL_PX,
+        }
+    }
+}
+
+const _: () = assert!(BAND_ROWS == BLUR_CELL_PX, "a band of the pixel pass is one row of blur cells");
 
 /// The camera pose of a vehicle pose through a camera's mount.
 pub fn ned_from_camera(camera: &SimCamera, ned_from_body: &Pose<Ned, Body>) -> Pose<Ned, Camera> {
