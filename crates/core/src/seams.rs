@@ -26,6 +26,13 @@ pub enum AutopilotError {
     /// The link to the autopilot is broken.
     #[error("autopilot link: {0}")]
     Link(String),
+    /// The autopilot does not implement the command (MAV_RESULT_UNSUPPORTED), e.g. a seam
+    /// implementation without [`Autopilot::land_at`].
+    #[error("autopilot does not support {command}")]
+    Unsupported {
+        /// The command not supported.
+        command: &'static str,
+    },
     /// An argument was invalid before anything was sent (NaN, out of range).
     #[error("invalid {what}: {detail}")]
     InvalidArgument {
@@ -39,7 +46,8 @@ pub enum AutopilotError {
 /// An autopilot: navigation state in; arm / takeoff / goto / hold / land out.
 ///
 /// Semantics follow PX4 through MAVSDK: `goto` is MAV_CMD_DO_REPOSITION (a LOITER target,
-/// altitude AMSL), `land` is MAV_CMD_NAV_LAND at the current position, `hold` is AUTO_LOITER at the
+/// altitude AMSL), `land` is MAV_CMD_NAV_LAND at the current position, `land_at` is
+/// MAV_CMD_NAV_LAND with coordinates (PX4's mission LAND item), `hold` is AUTO_LOITER at the
 /// current position.
 pub trait Autopilot {
     /// The latest navigation estimate.
@@ -58,6 +66,15 @@ pub trait Autopilot {
     fn hold(&mut self) -> Result<(), AutopilotError>;
     /// Land at the current horizontal position in the autopilot's land mode.
     fn land(&mut self) -> Result<(), AutopilotError>;
+    /// Land at `position` (latitude and longitude; its altitude is ignored) as PX4 flies a mission
+    /// LAND item (MAV_CMD_NAV_LAND with coordinates): descend at the land-mode speed while the
+    /// horizontal setpoint stays at the coordinates all the way down (PX4
+    /// `FlightTaskAuto::_prepareLandSetpoints`), the same land detector as [`Autopilot::land`].
+    /// Default: [`AutopilotError::Unsupported`], for autopilots that cannot do it.
+    fn land_at(&mut self, position: &Geodetic) -> Result<(), AutopilotError> {
+        let _ = position;
+        Err(AutopilotError::Unsupported { command: "NAV_LAND at coordinates" })
+    }
 }
 
 /// Why no frame could be had.

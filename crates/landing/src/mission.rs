@@ -226,6 +226,7 @@ impl Mission {
                 Command::Goto(sp) => autopilot.goto(&sp)?,
                 Command::Hold => autopilot.hold()?,
                 Command::Land => autopilot.land()?,
+                Command::LandAt(p) => autopilot.land_at(&p)?,
             }
         }
         report.command = command;

@@ -44,7 +44,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use touchdown_core::euler::wrap_pi;
-use touchdown_core::geodesy::{GeodesyError, LocalNed};
+use touchdown_core::geodesy::{GeodesyError, Geodetic, LocalNed};
 use touchdown_core::messages::{GotoSetpoint, NavState};
 
 use crate::filter::{FilterError, FilterKind, PadMeasurement, WindowFilter};
@@ -251,6 +251,11 @@ pub enum Command {
     Hold,
     /// Switch to the autopilot's land mode at the current position.
     Land,
+    /// Land at these coordinates (latitude, longitude; the altitude is ignored), the horizontal
+    /// setpoint staying there during the descent: PX4's mission LAND item
+    /// ([`Autopilot::land_at`](touchdown_core::seams::Autopilot::land_at)). Used by the GPS-only
+    /// baseline; Algorithm 1 hands over with [`Command::Land`], as the paper does.
+    LandAt(Geodetic),
 }
 
 /// Why the strategy gave up.

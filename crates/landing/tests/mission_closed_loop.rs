@@ -145,21 +145,17 @@ impl MarkerFront for Shared {
     }
 }
 
+/// The stand-in at `p` (NED about the pad) with heading `yaw`, and the default estimator.
+fn stand_in(p: Vector3<f64>, yaw: f64) -> (Shared, Estimator) {
+    let local = LocalNed::new(Geodetic::from_degrees(40.33, -3.77, 650.0)).unwrap();
+    let state = State { t: 0.0, p, yaw, target: None, landing: false, landed: false, local, commands: Vec::new() };
+    let estimator = Estimator::new(EstimatorConfig::default(), MountChain::default(), None).unwrap();
+    (Shared(Rc::new(RefCell::new(state))), estimator)
+}
+
 #[test]
 fn lands_on_the_pad_from_the_papers_start_point() {
-    let local = LocalNed::new(Geodetic::from_degrees(40.33, -3.77, 650.0)).unwrap();
-    let state = State {
-        t: 0.0,
-        p: Vector3::new(10.0, 10.0, -20.0),
-        yaw: 0.3,
-        target: None,
-        landing: false,
-        landed: false,
-        local,
-        commands: Vec::new(),
-    };
-    let shared = Shared(Rc::new(RefCell::new(state)));
-    let estimator = Estimator::new(EstimatorConfig::default(), MountChain::default(), None).unwrap();
+    let (shared, estimator) = stand_in(Vector3::new(10.0, 10.0, -20.0), 0.3);
     let strategy = Strategy::new(StrategyConfig::default()).unwrap();
     let mut mission = Mission::new(estimator, Controller::Vision(Box::new(strategy)));
     let (mut ap, mut frames, mut front) = (shared.clone(), shared.clone(), shared.clone());
@@ -181,4 +177,24 @@ fn lands_on_the_pad_from_the_papers_start_point() {
     }
     // the whole descent from 20 m at ≤ 10 % of the height per tick, then 2 m at 0.7 m/s
     assert!(s.t > 20.0 && s.t < 120.0, "landed after {} s", s.t);
+}
+
+/// The GPS-only baseline flies PX4's mission LAND (`Autopilot::land_at`). An autopilot whose seam
+/// does not implement it (the trait's default, as this stand-in) must stop the flight with a clear
+/// "unsupported" error, not land somewhere else.
+#[test]
+fn gps_baseline_on_an_autopilot_without_land_at_stops_with_unsupported() {
+    use touchdown_landing::baseline::{BaselineConfig, GpsBaseline};
+    use touchdown_landing::mission::MissionError;
+    let (shared, estimator) = stand_in(Vector3::new(3.0, 3.0, -20.0), 0.0);
+    let pad = shared.0.borrow().local.reference();
+    let baseline = GpsBaseline::new(BaselineConfig::default(), pad).unwrap();
+    let mut mission = Mission::new(estimator, Controller::Gps(baseline));
+    let (mut ap, mut frames, mut front) = (shared.clone(), shared.clone(), shared.clone());
+    let err = fly(&mut ap, &mut frames, &mut front, &mut mission, 60.0, &mut |_| {}).unwrap_err();
+    // 4.2 m from the pad, inside NAV_ACC_RAD: the very first command is the LAND item
+    assert!(matches!(err, MissionError::Autopilot(AutopilotError::Unsupported { .. })), "{err:?}");
+    assert!(err.to_string().contains("does not support"), "{err}");
+    let s = shared.0.borrow();
+    assert!(!s.landing && s.commands.is_empty(), "nothing was sent: {:?}", s.commands);
 }

@@ -256,4 +256,7 @@ impl Autopilot for SimWorld {
     fn land(&mut self) -> Result<(), AutopilotError> {
         self.vehicle.land()
     }
+    fn land_at(&mut self, position: &Geodetic) -> Result<(), AutopilotError> {
+        self.vehicle.land_at(position)
+    }
 }

@@ -737,3 +737,102 @@ fn geodetic_goto_amsl_reaches_the_local_target() {
     assert!((nav.relative_alt_m() - 15.0).abs() < 0.05, "relative altitude {}", nav.relative_alt_m());
     assert!((nav.attitude.yaw_rad - 0.3).abs() < 0.02, "yaw {}", nav.attitude.yaw_rad);
 }
+
+/// PX4's mission LAND item (MAV_CMD_NAV_LAND with coordinates): `FlightTaskAuto::_prepareLandSetpoints`
+/// keeps the horizontal setpoint at the item's coordinates for the whole descent while the vertical
+/// speed follows the land-mode profile (`MPC_Z_VEL_MAX_DN` above `MPC_LAND_ALT1`, `MPC_LAND_SPEED`
+/// below `MPC_LAND_ALT2`). Started 6 m beside the coordinates (inside NAV_ACC_RAD, where PX4 starts
+/// the LAND item without a move-to-land waypoint), calm air and a perfect estimate.
+#[test]
+fn land_at_keeps_the_coordinates_and_descends_at_the_land_speed() {
+    let cfg = ideal_config();
+    let prm = cfg.px4.clone();
+    let gear = cfg.airframe.gear_height_m;
+    let mut v = airborne(cfg, 7, 20.0);
+    let want = Vector2::new(4.0, -4.5);
+    let position = v.local_ned().geodetic_from_ned(&Vector3::new(want.x, want.y, 0.0)).expect("geodetic");
+    v.land_at(&position).expect("land_at");
+    let t0 = v.time_s();
+    let (mut low, mut high) = (Vec::new(), Vec::new());
+    let mut worst_target_move: f64 = 0.0;
+    while v.time_s() < t0 + 60.0 && v.nav().expect("nav").landed_state != LandedState::OnGround {
+        v.step(DT);
+        let t = v.truth();
+        let height = -t.p_ned_m.z - gear;
+        if (0.1..5.0).contains(&height) {
+            low.push(t.v_ned_mps.z);
+        }
+        if (10.5..18.0).contains(&height) {
+            high.push(t.v_ned_mps.z);
+        }
+        let target = v.flight_stack().target_ned_m().expect("land target");
+        worst_target_move = worst_target_move.max((target.xy() - want).norm());
+        let nav = v.nav().expect("nav");
+        if nav.landed_state != LandedState::OnGround {
+            assert_eq!(nav.mode, FlightMode::Land, "in land mode until landed");
+        }
+    }
+    let nav = v.nav().expect("nav");
+    assert_eq!(nav.landed_state, LandedState::OnGround, "landed within 60 s");
+    // the horizontal setpoint is the coordinates, never moved: only the geodesy round trip
+    // (lat/lon → NED, ≪ 1 µm at 6 m) separates them
+    assert!(worst_target_move < 1e-6, "land target moved by {worst_target_move} m");
+    // the same descent profile as land mode (same bounds as
+    // land_descends_at_mpc_land_speed_and_the_detector_fires_after_touchdown)
+    assert!(low.len() > 500, "{} samples in the last 5 m", low.len());
+    assert!(low.iter().all(|&x| (x - prm.mpc_land_speed).abs() < 0.05), "last 5 m: {low:?}");
+    assert!(high.iter().all(|&x| (x - prm.mpc_z_vel_max_dn).abs() < 0.05), "above 10 m: {high:?}");
+    // touchdown on the coordinates: perfect estimate, calm air, so only the trajectory's own stop
+    // (0.013 m past a 50 m goto, final_approach_stops_at_the_target) and ground contact; 5 cm
+    let rest = v.truth().p_ned_m.xy();
+    assert!((rest - want).norm() < 0.05, "touched down at {rest:?}, asked {want:?}");
+    eprintln!(
+        "land_at: rest {:.4} m from the coordinates, target moved {worst_target_move:.2e} m",
+        (rest - want).norm()
+    );
+}
+
+/// With the default GPS errors and wind, `land_at` lands where the *estimate* says the coordinates
+/// are: by the estimate within the tracking error, truly within the GPS error on top (seeds 1–5,
+/// from a hover 20 m above home, the coordinates 9.9 m away: a diagonal descent as PX4 flies it).
+#[test]
+fn land_at_lands_on_the_coordinates_within_the_gps_error() {
+    for seed in 1..=5 {
+        let cfg = VehicleConfig::default();
+        let bound_gps = cfg.nav.horizontal_error_bound_m();
+        let mut v = airborne(cfg, seed, 20.0);
+        let want = Vector3::new(7.0, 7.0, 0.0);
+        let position = v.local_ned().geodetic_from_ned(&want).expect("geodetic");
+        v.land_at(&position).expect("land_at");
+        let t0 = v.time_s();
+        while v.time_s() < t0 + 60.0 && v.nav().expect("nav").landed_state != LandedState::OnGround {
+            v.step(0.1);
+        }
+        let nav = v.nav().expect("nav");
+        assert_eq!(nav.landed_state, LandedState::OnGround, "seed {seed}: landed");
+        let est_off = (nav.p_ned_m.xy() - want.xy()).norm();
+        let true_off = (v.truth().p_ned_m.xy() - want.xy()).norm();
+        // by the estimate: the gust-induced tracking error of the hover test (0.15 m) plus the
+        // estimate's white noise on this one sample (4σ = 0.12 m per axis at 0.03 m)
+        assert!(est_off < 0.15 + 4.0 * 0.03 * std::f64::consts::SQRT_2, "seed {seed}: {est_off} m by the estimate");
+        // truly: the GPS error on top (the hover test's bound)
+        assert!(true_off < bound_gps + 0.15, "seed {seed}: {true_off} m off");
+        eprintln!("land_at seed {seed}: {est_off:.3} m by the estimate, {true_off:.3} m true");
+    }
+}
+
+/// `land_at` refuses what PX4 would: a disarmed vehicle, non-finite coordinates.
+#[test]
+fn land_at_refusals() {
+    let mut v = SimVehicle::new(ideal_config(), 1).expect("vehicle");
+    let home = v.local_ned().reference();
+    assert!(matches!(v.land_at(&home), Err(AutopilotError::Denied { command: "NAV_LAND", .. })));
+    let mut v = airborne(ideal_config(), 1, 5.0);
+    let bad = touchdown_core::geodesy::Geodetic { lon_rad: f64::NAN, ..home };
+    assert!(matches!(v.land_at(&bad), Err(AutopilotError::InvalidArgument { what: "land position", .. })));
+    assert_eq!(v.nav().expect("nav").mode, FlightMode::Loiter, "a refused land_at changes nothing");
+    // the altitude of the coordinates is ignored (PX4's LAND descends to the ground)
+    let nan_alt = touchdown_core::geodesy::Geodetic { alt_m: f64::NAN, ..home };
+    v.land_at(&nan_alt).expect("altitude ignored");
+    assert_eq!(v.nav().expect("nav").mode, FlightMode::Land);
+}

@@ -11,7 +11,8 @@
 //!   yaw acceleration ≤ `MPC_YAWRAUTO_ACC` (the limits are on the setpoint, as in PX4);
 //! - takeoff climbs at `MPC_TKO_SPEED` above the current position and then loiters;
 //! - hold loiters at the trajectory's stopping point;
-//! - land holds xy at the stopping point and descends at `MPC_LAND_SPEED` below `MPC_LAND_ALT2`,
+//! - land holds xy at the stopping point (Land mode) or at given coordinates (a mission LAND
+//!   item, [`FlightStack::land_at`]) and descends at `MPC_LAND_SPEED` below `MPC_LAND_ALT2`,
 //!   at `MPC_Z_VEL_MAX_DN` above `MPC_LAND_ALT1`, linearly interpolated in between (altitude =
 //!   the estimated height above home);
 //! - the land detector declares ground contact, then "maybe landed", then landed, each stage
@@ -307,14 +308,23 @@ impl FlightStack {
         let p = self.stopping_point();
         self.mode = Mode::Loiter { target_ned_m: p };
     }
-    /// Land at the stopping point.
+    /// Land at the stopping point (PX4's Land mode).
     pub fn land(&mut self, t_s: f64) {
+        let p = self.stopping_point();
+        self.land_at(t_s, [p.x, p.y]);
+    }
+    /// Land at North/East `target_ne_m` (PX4's mission LAND item, `_prepareLandSetpoints`): the
+    /// same descent and land detector as [`FlightStack::land`], but the horizontal target is the
+    /// given point for the whole descent; the trajectory flies there from its current state.
+    pub fn land_at(&mut self, t_s: f64, target_ne_m: [f64; 2]) {
         if self.landed {
             // already on the ground: land mode just leads to the disarm timer
             self.landed_since_s.get_or_insert(t_s);
         }
-        let p = self.stopping_point();
-        self.mode = Mode::Land { target_ned_m: p };
+        // the D component is unused in land mode (the descent is a velocity); keep the
+        // trajectory's so that `target_ned_m` stays a meaningful point
+        let d = self.traj.setpoint().p_ned_m.z;
+        self.mode = Mode::Land { target_ned_m: Vector3::new(target_ne_m[0], target_ne_m[1], d) };
     }
 
     // ---- loops ----

@@ -472,4 +472,27 @@ impl Autopilot for SimVehicle {
         self.stack.land(t);
         Ok(())
     }
+
+    /// PX4's mission LAND item: land mode with the horizontal target at `position` (its altitude
+    /// is ignored) for the whole descent.
+    fn land_at(&mut self, position: &Geodetic) -> Result<(), AutopilotError> {
+        if !(position.lat_rad.is_finite() && position.lon_rad.is_finite()) {
+            return Err(AutopilotError::InvalidArgument {
+                what: "land position",
+                detail: format!("latitude {} / longitude {} rad must be finite", position.lat_rad, position.lon_rad),
+            });
+        }
+        if !self.stack.armed() {
+            return Err(AutopilotError::Denied { command: "NAV_LAND", reason: "vehicle is disarmed".into() });
+        }
+        // the horizontal position only: at home altitude, so that a NaN altitude is no error
+        let probe = Geodetic::new(position.lat_rad, position.lon_rad, self.local.reference().alt_m);
+        let ned = self
+            .local
+            .ned_from_geodetic(&probe)
+            .map_err(|e| AutopilotError::InvalidArgument { what: "land position", detail: e.to_string() })?;
+        let t = self.time_s();
+        self.stack.land_at(t, [ned.x, ned.y]);
+        Ok(())
+    }
 }

@@ -395,6 +395,7 @@ pub fn fly(
                 Some(Command::Goto(_)) => "goto",
                 Some(Command::Hold) => "hold",
                 Some(Command::Land) => "land",
+                Some(Command::LandAt(_)) => "land_at",
                 None => "",
             },
             roi: frame.roi,

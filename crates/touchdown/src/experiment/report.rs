@@ -244,7 +244,7 @@ fn landing_table(l: &LandingSummary, median: bool) -> String {
         let pc = |f: fn(&paper::LandingFigures) -> f64| p.map(|p| num(f(&p), 4)).unwrap_or_else(|| "–".into());
         t.row([
             g.mode.to_string(),
-            if g.mode == "gps" { "land mode".to_string() } else { g.descent.to_string() },
+            if g.mode == "gps" { "mission LAND".to_string() } else { g.descent.to_string() },
             format!("{}/{}", g.landed, g.flights.len()),
             opt(s.distance_m, 4),
             pc(|p| p.distance_m),
