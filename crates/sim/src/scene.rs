@@ -25,6 +25,8 @@
 //! sample footprint are faded to their mean (octaves) or widened to the footprint (edges), which is
 //! the renderer's anti-aliasing for the texture.
 
+use std::ops::ControlFlow;
+
 use serde::{Deserialize, Serialize};
 use touchdown_vision::dictionary::{Dictionary, DictionaryError};
 
@@ -296,9 +298,13 @@ impl CellGrid {
     fn half_y(&self) -> f64 {
         self.rows as f64 * self.cell_m / 2.0
     }
+    /// The cell `(row, col)` of a local point, clamped to the grid (`floor_i64` rather than
+    /// `f64::floor`, a libm call on baseline x86-64: the same integer for every input, NaN → 0
+    /// and ±∞ → the clamp).
+    #[inline]
     fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
-        let c = ((x + self.half_x()) / self.cell_m).floor().clamp(0.0, self.cols as f64 - 1.0) as usize;
-        let r = ((self.half_y() - y) / self.cell_m).floor().clamp(0.0, self.rows as f64 - 1.0) as usize;
+        let c = floor_i64((x + self.half_x()) / self.cell_m).clamp(0, self.cols as i64 - 1) as usize;
+        let r = floor_i64((self.half_y() - y) / self.cell_m).clamp(0, self.rows as i64 - 1) as usize;
         (r, c)
     }
     fn albedo(&self, r: usize, c: usize) -> f32 {
@@ -813,13 +819,21 @@ impl Scene {
 
     /// The smooth part split by octave (see `Texture::base_parts`): `(α, g)` with
     /// `texture_base(p, fp) = α + Σ_k octave_weight(k, fp)·g_k` for the octaves `need`ed.
-    pub(crate) fn texture_base_parts(&self, n: f64, e: f64, need: [bool; OCTAVES]) -> (f64, [f64; OCTAVES]) {
-        self.texture.base_parts(n, e, need)
+    /// `memo` remembers lattice cells between calls (the same values with a fresh one).
+    pub(crate) fn texture_base_parts(
+        &self,
+        n: f64,
+        e: f64,
+        need: [bool; OCTAVES],
+        memo: &mut NoiseMemo,
+    ) -> (f64, [f64; OCTAVES]) {
+        self.texture.base_parts(n, e, need, memo)
     }
 
-    /// The texture's crack noise at a point (fp-independent; cracks where it is near 0).
-    pub(crate) fn texture_crack_noise(&self, n: f64, e: f64) -> f64 {
-        self.texture.crack_noise(n, e)
+    /// The texture's crack noise at a point (fp-independent; cracks where it is near 0);
+    /// `memo` as for [`Scene::texture_base_parts`].
+    pub(crate) fn texture_crack_noise(&self, n: f64, e: f64, memo: &mut NoiseMemo) -> f64 {
+        self.texture.crack_noise_memo(n, e, memo)
     }
 
     /// `|crack noise|` from which on a footprint of `footprint_m` shows no crack; `None` when
@@ -846,11 +860,18 @@ impl Scene {
     }
 
     /// Calls `f(n0, n1, e0, e1)` with a box around each blob and piece of clutter that can
-    /// change the texture inside the ground box `b` for footprints up to `fp_max_m`.
-    pub(crate) fn texture_sparse_features(&self, b: &GroundBox, fp_max_m: f64, f: impl FnMut(f64, f64, f64, f64)) {
-        if self.texture.textured {
-            self.texture.sparse_features(b, fp_max_m, f);
-        }
+    /// change the texture inside the ground box `b` for footprints up to `fp_max_m` (blobs
+    /// first, then clutter; cells in increasing north, then east index), until `f` breaks;
+    /// returns whether it did. A feature's box lies inside its own cell (3 m for blobs, 1 m for
+    /// clutter, widened by 1 nm), whatever the footprint, and the cells visited are those that
+    /// meet `b`.
+    pub(crate) fn texture_sparse_features(
+        &self,
+        b: &GroundBox,
+        fp_max_m: f64,
+        f: impl FnMut(f64, f64, f64, f64) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
+        if self.texture.textured { self.texture.sparse_features(b, fp_max_m, f) } else { ControlFlow::Continue(()) }
     }
 
     /// The ground texture's identity, bit for bit (every parameter and the seed): scenes with the
@@ -985,8 +1006,28 @@ fn mix64(mut z: u64) -> u64 {
 /// needs no cryptographic quality, and it is the inner loop of the renderer).
 #[inline]
 fn hash2(ix: i64, iy: i64, seed: u64) -> u64 {
-    let mut z =
-        (ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ seed;
+    hash_spread(spread_x(ix) ^ spread_y(iy) ^ seed)
+}
+
+/// Multiplier spreading the first lattice index of [`hash2`].
+const HASH_X: u64 = 0x9E37_79B9_7F4A_7C15;
+/// Multiplier spreading the second lattice index of [`hash2`].
+const HASH_Y: u64 = 0xC2B2_AE3D_27D4_EB4F;
+
+/// The first index spread: `spread_x(i + 1) = spread_x(i) + HASH_X` (wrapping), so a lattice
+/// cell's four corners need two products, not eight.
+#[inline]
+fn spread_x(ix: i64) -> u64 {
+    (ix as u64).wrapping_mul(HASH_X)
+}
+/// The second index spread (see [`spread_x`]).
+#[inline]
+fn spread_y(iy: i64) -> u64 {
+    (iy as u64).wrapping_mul(HASH_Y)
+}
+/// The mixing round of [`hash2`] over the combined spread indices and seed.
+#[inline]
+fn hash_spread(mut z: u64) -> u64 {
     z = (z ^ (z >> 32)).wrapping_mul(0xD6E8_FEB8_6659_FD93);
     z ^ (z >> 29)
 }
@@ -1008,17 +1049,60 @@ fn floor_i64(x: f64) -> i64 {
 #[inline]
 fn value_noise(x: f64, y: f64, seed: u64) -> f64 {
     let (ix, iy) = (floor_i64(x), floor_i64(y));
+    noise_in_cell(x, y, ix, iy, &lattice_corners(ix, iy, seed))
+}
+
+/// [`value_noise`] remembering the lattice corners of the last cell in `memo` (`(ix, iy)` and
+/// the corner values): the same value, without the four hashes when the cell is the last one.
+#[inline]
+fn value_noise_memo(x: f64, y: f64, seed: u64, memo: &mut Option<(i64, i64, [f64; 4])>) -> f64 {
+    let (ix, iy) = (floor_i64(x), floor_i64(y));
+    let corners = match memo {
+        Some((jx, jy, c)) if *jx == ix && *jy == iy => *c,
+        _ => {
+            let c = lattice_corners(ix, iy, seed);
+            *memo = Some((ix, iy, c));
+            c
+        }
+    };
+    noise_in_cell(x, y, ix, iy, &corners)
+}
+
+/// The lattice values `[(ix, iy), (ix+1, iy), (ix, iy+1), (ix+1, iy+1)]` of [`value_noise`].
+#[inline]
+fn lattice_corners(ix: i64, iy: i64, seed: u64) -> [f64; 4] {
+    // hash2 of the four corners, the index products shared ((i + 1)·K = i·K + K, wrapping)
+    let (x0, y0) = (spread_x(ix), spread_y(iy));
+    let (x1, y1) = (x0.wrapping_add(HASH_X), y0.wrapping_add(HASH_Y));
+    [
+        unit(hash_spread(x0 ^ y0 ^ seed)),
+        unit(hash_spread(x1 ^ y0 ^ seed)),
+        unit(hash_spread(x0 ^ y1 ^ seed)),
+        unit(hash_spread(x1 ^ y1 ^ seed)),
+    ]
+}
+
+/// Quintic interpolation of a lattice cell's corner values at `(x, y)` in cell `(ix, iy)`.
+#[inline]
+fn noise_in_cell(x: f64, y: f64, ix: i64, iy: i64, corners: &[f64; 4]) -> f64 {
     let (fx, fy) = (ix as f64, iy as f64);
     let (tx, ty) = (x - fx, y - fy);
     let sx = tx * tx * tx * (tx * (tx * 6.0 - 15.0) + 10.0);
     let sy = ty * ty * ty * (ty * (ty * 6.0 - 15.0) + 10.0);
-    let a = unit(hash2(ix, iy, seed));
-    let b = unit(hash2(ix + 1, iy, seed));
-    let c = unit(hash2(ix, iy + 1, seed));
-    let d = unit(hash2(ix + 1, iy + 1, seed));
+    let [a, b, c, d] = *corners;
     let top = a + (b - a) * sx;
     let bot = c + (d - c) * sx;
     top + (bot - top) * sy
+}
+
+/// The lattice cells last used by each noise of the texture (material blend, five octaves,
+/// cracks), for a sequence of nearby points such as a row of texels: the same values as without
+/// it, fewer hashes. Belongs to one caller (no shared state).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct NoiseMemo {
+    material: Option<(i64, i64, [f64; 4])>,
+    octaves: [Option<(i64, i64, [f64; 4])>; OCTAVES],
+    crack: Option<(i64, i64, [f64; 4])>,
 }
 
 /// Smooth step from 1 (x ≤ e0) to 0 (x ≥ e1), for e0 < e1.
@@ -1095,9 +1179,9 @@ impl Texture {
     /// The smooth part split by octave: `(α, g)` such that
     /// `base(p, fp) = α + Σ_k w_k(fp)·g_k` with `w_k` = [`Texture::octave_weights`]; octaves
     /// with `need[k] == false` are left at `g_k = 0` (not evaluated).
-    fn base_parts(&self, n: f64, e: f64, need: [bool; OCTAVES]) -> (f64, [f64; OCTAVES]) {
+    fn base_parts(&self, n: f64, e: f64, need: [bool; OCTAVES], memo: &mut NoiseMemo) -> (f64, [f64; OCTAVES]) {
         let s = self.seed;
-        let m = value_noise(n * (1.0 / 25.0) + 0.37, e * (1.0 / 25.0) + 0.71, s ^ 1);
+        let m = value_noise_memo(n * (1.0 / 25.0) + 0.37, e * (1.0 / 25.0) + 0.71, s ^ 1, &mut memo.material);
         let w_asphalt = 1.0 - fade_out(m, 0.4, 0.6);
         // `base` is affine in the octave sum: a(octs) = α + γ·octs
         let a_of = |octs: f64| {
@@ -1111,9 +1195,9 @@ impl Texture {
         let mut inv_lambda = 1.0 / 6.0;
         let mut amp = 0.5;
         let (mut x, mut y) = (n, e);
-        for (k, gk) in g.iter_mut().enumerate() {
+        for ((k, gk), slot) in g.iter_mut().enumerate().zip(memo.octaves.iter_mut()) {
             if need[k] {
-                let v = value_noise(x * inv_lambda, y * inv_lambda, s.wrapping_add(k as u64 * 0x1000_0001));
+                let v = value_noise_memo(x * inv_lambda, y * inv_lambda, s.wrapping_add(k as u64 * 0x1000_0001), slot);
                 *gk = gamma * amp * (v - 0.5);
             }
             let (xr, yr) = (0.8 * x - 0.6 * y, 0.6 * x + 0.8 * y);
@@ -1129,6 +1213,12 @@ impl Texture {
     fn crack_noise(&self, n: f64, e: f64) -> f64 {
         let lam = CRACK_WAVELENGTH_M;
         value_noise(n / lam + 5.1, e / lam - 3.3, self.seed ^ 3) - 0.5
+    }
+
+    /// [`Texture::crack_noise`] with the last lattice cell remembered.
+    fn crack_noise_memo(&self, n: f64, e: f64, memo: &mut NoiseMemo) -> f64 {
+        let lam = CRACK_WAVELENGTH_M;
+        value_noise_memo(n / lam + 5.1, e / lam - 3.3, self.seed ^ 3, &mut memo.crack) - 0.5
     }
 
     /// `|crack noise|` at and beyond which a sample of footprint `fp ≥ 1e-4` m shows no crack
@@ -1219,8 +1309,14 @@ impl Texture {
 
     /// Calls `f(n0, n1, e0, e1)` with a box around every blob and piece of clutter that can
     /// change the albedo of a point of the ground box `b` for footprints up to `fp_max` m (the
-    /// term is exactly 0 outside these boxes).
-    fn sparse_features(&self, b: &GroundBox, fp_max: f64, mut f: impl FnMut(f64, f64, f64, f64)) {
+    /// term is exactly 0 outside these boxes), blobs first, cells in increasing north then east
+    /// index, until `f` breaks; returns whether it did.
+    fn sparse_features(
+        &self,
+        b: &GroundBox,
+        fp_max: f64,
+        mut f: impl FnMut(f64, f64, f64, f64) -> ControlFlow<()>,
+    ) -> ControlFlow<()> {
         let fp = fp_max.max(1e-4);
         // blobs: the soft disc of radius r + edge/2, within the blob's own cell
         if self.blob_p > 0.0 {
@@ -1234,7 +1330,7 @@ impl Texture {
                         let r = bl.r + edge / 2.0;
                         let (c0, c1) = (icn as f64 * 3.0 - 1e-9, ice as f64 * 3.0 - 1e-9);
                         let (c0e, c1e) = (c0 + 3.0 + 2e-9, c1 + 3.0 + 2e-9);
-                        f((bl.pn - r).max(c0), (bl.pn + r).min(c0e), (bl.pe - r).max(c1), (bl.pe + r).min(c1e));
+                        f((bl.pn - r).max(c0), (bl.pn + r).min(c0e), (bl.pe - r).max(c1), (bl.pe + r).min(c1e))?;
                     }
                 }
             }
@@ -1256,11 +1352,12 @@ impl Texture {
                             (kn + 0.5 + r).min(kn + 1.0),
                             (ke + 0.5 - r).max(ke),
                             (ke + 0.5 + r).min(ke + 1.0),
-                        );
+                        )?;
                     }
                 }
             }
         }
+        ControlFlow::Continue(())
     }
 }
 

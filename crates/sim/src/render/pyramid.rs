@@ -42,11 +42,12 @@
 //! fraction of the sensor noise.
 
 use std::collections::HashMap;
+use std::ops::ControlFlow;
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use rayon::prelude::*;
 
-use crate::scene::{GroundBox, OCTAVES, Scene, octave_wavelength_m};
+use crate::scene::{GroundBox, NoiseMemo, OCTAVES, Scene, octave_wavelength_m};
 
 /// Number of pyramid levels.
 pub(crate) const LEVELS: usize = 22;
@@ -68,6 +69,14 @@ const MIN_TILE_CAPACITY: usize = 64;
 const BLOCK: i64 = 8;
 /// Table entry of a tile that is not baked.
 const MISSING: u32 = u32::MAX;
+/// Blocks at least this large (m) find their sparse-feature flags by a per-block query that
+/// stops at the first feature (levels ≥ 16: 16 m blocks of 256 clutter cells); finer levels
+/// visit the few feature cells of the whole tile.
+const BLOCK_QUERY_MIN_M: f64 = 16.0;
+/// How far beyond a block (m, besides the flag margin) a feature's cell may start and still
+/// reach into it: a feature lies within its cell (3 m for blobs, 1 m for clutter), so 2 · 3 m
+/// plus 1 m of rounding to spare.
+const BLOCK_QUERY_SLACK_M: f64 = 7.0;
 
 /// Footprint (m) of level `l`.
 fn level_fp_m(l: usize) -> f64 {
@@ -547,8 +556,10 @@ impl TexturePyramid {
 
     /// First half of [`TexturePyramid::sample`]: the four texels and the weights. Kept apart
     /// from [`TexturePyramid::resolve`] so that a row's texel loads can be issued back to back
-    /// (they miss the cache; in a short loop the processor overlaps them).
-    #[inline]
+    /// (they miss the cache; in a short loop the processor overlaps them). Always inlined, with
+    /// the rare tile change and exact fallback out of line, so that the texels go straight to
+    /// the caller's array instead of through a returned copy.
+    #[inline(always)]
     pub(crate) fn fetch<'a>(
         &'a self,
         scene: &Scene,
@@ -566,55 +577,69 @@ impl TexturePyramid {
         let (fu, fv) = (u - iu as f32, v - iv as f32);
         let (ti, tj) = (iu >> 6, iv >> 6);
         if cursor.level != l || cursor.ti != ti || cursor.tj != tj {
-            let (di, dj) = (ti - lv.t0i, tj - lv.t0j);
-            let mut tile = None;
-            if di >= 0 && di < lv.tw && dj >= 0 && dj < lv.th {
-                let s = self.table.get(lv.base + (di * lv.th + dj) as usize).copied().unwrap_or(MISSING);
-                if s != MISSING {
-                    tile = self.frame_tiles.get(s as usize).map(|t| &**t);
-                }
-            }
-            *cursor = TileCursor { level: l, ti, tj, tile };
+            *cursor = self.cursor_at(l, ti, tj);
         }
         let (li, lj) = ((iu & (TILE - 1)) as usize, (iv & (TILE - 1)) as usize);
-        match cursor.tile {
-            Some(t) => {
-                let k = li * STRIDE + lj;
-                let bit = (li / BLOCK as usize) * (TILE / BLOCK) as usize + lj / BLOCK as usize;
-                let sharp = (t.sharp >> bit) & 1 == 1;
-                let crack = (t.crack >> bit) & 1 == 1;
-                let m = &t.main;
-                let mut f = Fetched {
-                    c: [m[k], m[k + 1], m[k + STRIDE], m[k + STRIDE + 1]],
-                    x: [[0.0; 2]; 4],
-                    fu,
-                    fv,
-                    level: l,
-                    sharp,
-                    crack,
-                };
-                if sharp || crack || lv.two_fading {
-                    let x = &t.extra;
-                    f.x = [x[k], x[k + 1], x[k + STRIDE], x[k + STRIDE + 1]];
-                }
-                f
+        let Some(t) = cursor.tile else {
+            return self.fetch_exact(scene, l, iu, iv, fu, fv, missed);
+        };
+        let k = li * STRIDE + lj;
+        let bit = (li / BLOCK as usize) * (TILE / BLOCK) as usize + lj / BLOCK as usize;
+        let sharp = (t.sharp >> bit) & 1 == 1;
+        let crack = (t.crack >> bit) & 1 == 1;
+        // the four texels lie in `k ..= k + STRIDE + 1` (li, lj < 64: within the tile with its
+        // apron); one bounds check for the quad
+        let quad = |texels: &[[f32; 2]; STRIDE * STRIDE]| -> [[f32; 2]; 4] {
+            match texels.get(k..k + STRIDE + 2) {
+                Some(q) => [q[0], q[1], q[STRIDE], q[STRIDE + 1]],
+                None => [[0.0; 2]; 4],
             }
-            None => {
-                let (gi, gj) = (lv.anchor_i * TILE + iu, lv.anchor_j * TILE + iv);
-                missed.push(TileKey { level: l as u8, ti: gi.div_euclid(TILE), tj: gj.div_euclid(TILE) });
-                let oct = level_octaves(l);
-                let t = [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| texel(scene, l, &oct, gi + a, gj + b));
-                Fetched {
-                    c: t.map(|t| [t[0], t[1]]),
-                    x: t.map(|t| [t[2], t[3]]),
-                    fu,
-                    fv,
-                    level: l,
-                    sharp: true,
-                    crack: true,
-                }
+        };
+        let mut f = Fetched { c: quad(&t.main), x: [[0.0; 2]; 4], fu, fv, level: l, sharp, crack };
+        if sharp || crack || lv.two_fading {
+            f.x = quad(&t.extra);
+        }
+        f
+    }
+
+    /// The cursor on tile `(ti, tj)` (relative to the anchor) of level `l`: its baked tile if
+    /// the frame's table has it.
+    #[inline(never)]
+    fn cursor_at(&self, l: usize, ti: i64, tj: i64) -> TileCursor<'_> {
+        let lv = &self.levels[l];
+        let (di, dj) = (ti - lv.t0i, tj - lv.t0j);
+        let mut tile = None;
+        if di >= 0 && di < lv.tw && dj >= 0 && dj < lv.th {
+            let s = self.table.get(lv.base + (di * lv.th + dj) as usize).copied().unwrap_or(MISSING);
+            if s != MISSING {
+                tile = self.frame_tiles.get(s as usize).map(|t| &**t);
             }
         }
+        TileCursor { level: l, ti, tj, tile }
+    }
+
+    /// [`TexturePyramid::fetch`] of a sample whose tile is not in the frame: the four texels
+    /// evaluated exactly (the values the tile would hold), the tile recorded in `missed`.
+    #[cold]
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn fetch_exact(
+        &self,
+        scene: &Scene,
+        l: usize,
+        iu: i64,
+        iv: i64,
+        fu: f32,
+        fv: f32,
+        missed: &mut Vec<TileKey>,
+    ) -> Fetched {
+        let lv = &self.levels[l];
+        let (gi, gj) = (lv.anchor_i * TILE + iu, lv.anchor_j * TILE + iv);
+        missed.push(TileKey { level: l as u8, ti: gi.div_euclid(TILE), tj: gj.div_euclid(TILE) });
+        let oct = level_octaves(l);
+        let mut memo = NoiseMemo::default();
+        let t = [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(a, b)| texel(scene, l, &oct, gi + a, gj + b, &mut memo));
+        Fetched { c: t.map(|t| [t[0], t[1]]), x: t.map(|t| [t[2], t[3]]), fu, fv, level: l, sharp: true, crack: true }
     }
 
     /// Second half of [`TexturePyramid::sample`].
@@ -703,9 +728,9 @@ fn texel_point(l: usize, gi: i64, gj: i64) -> (f64, f64) {
 }
 
 /// Texel `(gi, gj)` of level `l`, exact at its point.
-fn texel(scene: &Scene, l: usize, oct: &LevelOctaves, gi: i64, gj: i64) -> Texel {
+fn texel(scene: &Scene, l: usize, oct: &LevelOctaves, gi: i64, gj: i64, memo: &mut NoiseMemo) -> Texel {
     let (n, e) = texel_point(l, gi, gj);
-    let (alpha, g) = scene.texture_base_parts(n, e, oct.need);
+    let (alpha, g) = scene.texture_base_parts(n, e, oct.need, memo);
     let mut fixed = alpha;
     for (gk, on) in g.iter().zip(oct.on) {
         if on {
@@ -713,7 +738,8 @@ fn texel(scene: &Scene, l: usize, oct: &LevelOctaves, gi: i64, gj: i64) -> Texel
         }
     }
     let fading = |f: Option<usize>| f.and_then(|k| g.get(k).copied()).unwrap_or(0.0) as f32;
-    let crack = if scene.texture_crack_reach(1.0).is_some() { scene.texture_crack_noise(n, e) as f32 } else { 0.0 };
+    let crack =
+        if scene.texture_crack_reach(1.0).is_some() { scene.texture_crack_noise(n, e, memo) as f32 } else { 0.0 };
     [fixed as f32, fading(oct.fading[0]), fading(oct.fading[1]), crack]
 }
 
@@ -723,9 +749,12 @@ fn bake_tile(scene: &Scene, key: &TileKey) -> Tile {
     let oct = level_octaves(l);
     let mut main = Box::new([[0.0f32; 2]; STRIDE * STRIDE]);
     let mut extra = Box::new([[0.0f32; 2]; STRIDE * STRIDE]);
+    // texels in row order: consecutive texels mostly share the lattice cells of the coarser
+    // noises, which the memo then does not hash again
+    let mut memo = NoiseMemo::default();
     for (k, (m, x)) in main.iter_mut().zip(extra.iter_mut()).enumerate() {
         let (a, b) = ((k / STRIDE) as i64, (k % STRIDE) as i64);
-        let t = texel(scene, l, &oct, gi0 + a, gj0 + b);
+        let t = texel(scene, l, &oct, gi0 + a, gj0 + b, &mut memo);
         (*m, *x) = ([t[0], t[1]], [t[2], t[3]]);
     }
     // the flags hold for every footprint of this level: below 2·fp_l
@@ -741,9 +770,9 @@ fn bake_tile(scene: &Scene, key: &TileKey) -> Tile {
     // a sample's block comes from its f32 texel coordinate, its sharp terms from its f64 point:
     // the two agree to far better than 1 % of a texel
     let margin = 0.01 * s + 1e-6;
-    scene.texture_sparse_features(&b, fp_max, |fn0, fn1, fe0, fe1| {
+    // sets the bits of the blocks whose closed extent meets a feature's box (widened by margin)
+    let mark = |sharp: &mut u64, fn0: f64, fn1: f64, fe0: f64, fe1: f64| {
         let (fn0, fn1, fe0, fe1) = (fn0 - margin, fn1 + margin, fe0 - margin, fe1 + margin);
-        // blocks whose closed extent meets the feature's box
         let bi0 = (((fn0 - n0) / block_m).floor() as i64).clamp(0, blocks - 1);
         let bi1 = (((fn1 - n0) / block_m).floor() as i64).clamp(0, blocks - 1);
         let bj0 = (((fe0 - e0) / block_m).floor() as i64).clamp(0, blocks - 1);
@@ -753,10 +782,59 @@ fn bake_tile(scene: &Scene, key: &TileKey) -> Tile {
         }
         for bi in bi0..=bi1 {
             for bj in bj0..=bj1 {
-                sharp |= 1 << (bi * blocks + bj);
+                *sharp |= 1 << (bi * blocks + bj);
             }
         }
-    });
+    };
+    if block_m < BLOCK_QUERY_MIN_M {
+        // fine levels: a tile meets a few feature cells, visit them all
+        let _ = scene.texture_sparse_features(&b, fp_max, |fn0, fn1, fe0, fe1| {
+            mark(&mut sharp, fn0, fn1, fe0, fe1);
+            ControlFlow::Continue(())
+        });
+    } else {
+        // coarse levels (a horizon tile of level 21 spans 4 km, 16.8 M clutter cells): per block,
+        // stop at the first feature that sets its bit. Bits are only ever set, by the same
+        // `mark` of the same features, so the flags are those of visiting every cell as long as
+        // every cell whose feature can set a block's bit is visited while that bit is clear:
+        // a feature box lies within its cell (≤ 3 m) widened by `margin`, so the cells meeting the
+        // block widened by `margin + 2 · 3 m + 1 m` (rounding of the block bounds included, with
+        // metres to spare) are all of them. The block's own extent comes first: almost every
+        // block holds a feature there (one chance per 1 m cell).
+        let slack = margin + BLOCK_QUERY_SLACK_M;
+        for bi in 0..blocks {
+            for bj in 0..blocks {
+                let bit = 1u64 << (bi * blocks + bj);
+                if sharp & bit != 0 {
+                    continue;
+                }
+                let (bn0, be0) = (n0 + bi as f64 * block_m, e0 + bj as f64 * block_m);
+                // clipped to the tile's box: no cell beyond the whole-tile scan's is visited
+                let clip = |q: GroundBox| GroundBox {
+                    n0: q.n0.max(b.n0),
+                    n1: q.n1.min(b.n1),
+                    e0: q.e0.max(b.e0),
+                    e1: q.e1.min(b.e1),
+                };
+                let own = clip(GroundBox { n0: bn0, n1: bn0 + block_m, e0: be0, e1: be0 + block_m });
+                let reach = clip(GroundBox {
+                    n0: bn0 - slack,
+                    n1: bn0 + block_m + slack,
+                    e0: be0 - slack,
+                    e1: be0 + block_m + slack,
+                });
+                for q in [own, reach] {
+                    let found = scene.texture_sparse_features(&q, fp_max, |fn0, fn1, fe0, fe1| {
+                        mark(&mut sharp, fn0, fn1, fe0, fe1);
+                        if sharp & bit != 0 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+                    });
+                    if found.is_break() {
+                        break;
+                    }
+                }
+            }
+        }
+    }
     if let Some(reach) = scene.texture_crack_reach(fp_max) {
         // a bilinear value in a cell is at least the smallest |corner| when the corners share
         // a sign; the threshold is widened for f32 rounding of the interpolation
@@ -810,7 +888,7 @@ mod tests {
             for k in 0..40 {
                 let fp = level_fp_m(l) * (1.0 + k as f64 / 40.0);
                 let (n, e) = (3.7 + k as f64 * 0.137, -8.1 + k as f64 * 0.291);
-                let (alpha, g) = scene.texture_base_parts(n, e, oct.need);
+                let (alpha, g) = scene.texture_base_parts(n, e, oct.need, &mut Default::default());
                 let b: f64 = alpha
                     + (0..OCTAVES).map(|k| if oct.need[k] { octave_weight(k, fp) * g[k] } else { 0.0 }).sum::<f64>();
                 let exact = scene.texture_base(n, e, fp);
