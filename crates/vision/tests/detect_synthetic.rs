@@ -303,3 +303,80 @@ fn detection_in_a_window_equals_the_whole_image_to_the_bit() {
     assert!(smallest_exact.iter().all(|&s| s >= 3), "{smallest_exact:?}");
     assert!(smallest_exact[1] > smallest_exact[0], "{smallest_exact:?}");
 }
+
+/// Regression for issue 3's unblurred corner error (bench/aruco 0.054 px): an 8-bit sensor clips
+/// the marker's white (gain, positive offset) or black (negative offset), the mid-level between
+/// a clipped plateau and the other one is not the edge's, and every side moved by the same bias.
+/// The border-width correction (refine.rs) measures that bias on the black border's inner edges
+/// and removes it; without clipping it changes nothing.
+#[test]
+fn clipped_white_or_black_does_not_move_the_corners() {
+    use touchdown_vision::detect::refine::{MarkerGrid, RefineParams, refine_corners, refine_corners_in_grid};
+    let d = dict();
+    let grid = MarkerGrid { cells: d.marker_size() + 2, border_cells: 1 };
+    // (gain, offset, blur σ px): white clipped ×1.3 and +25, black clipped −25, and a blurred
+    // clipped edge (blur before the clip, as in a camera)
+    for (gain, offset, sigma) in [(1.3, 0.0, 0.0), (1.0, 25.0, 0.0), (1.0, -25.0, 0.0), (1.3, 0.0, 1.0)] {
+        let (mut worst_plain, mut worst_fixed) = (0.0f64, 0.0f64);
+        for (k, side) in [60.0, 90.0, 130.0].into_iter().enumerate() {
+            let truth = square_corners(160.4, 121.7, side, 0.3 + 0.5 * k as f64, 0.3, 500.0);
+            let img = render(d, 68 + k as u32, truth, (320, 240), 1.0, Background::Flat(150), 4);
+            let mut img = if sigma > 0.0 { blur(&img, sigma) } else { img };
+            for y in 0..240 {
+                for x in 0..320 {
+                    let v = img.get(x, y).unwrap_or(0) as f64 * gain + offset;
+                    img.set(x, y, v.round().clamp(0.0, 255.0) as u8);
+                }
+            }
+            let found = detect_one(&img, d);
+            assert_eq!(found.len(), 1, "gain {gain} offset {offset} side {side}");
+            let fixed = max_corner_error(&found[0].corners_px, &truth);
+            // the same start corners refined without the layout (no correction)
+            let start = truth.map(|c| [c[0].round(), c[1].round()]);
+            let cell = side / grid.cells as f64;
+            let mut pts = Vec::new();
+            let p = RefineParams::default();
+            let plain = refine_corners(&img, &start, cell, &p, &mut pts).expect("refined");
+            let again = refine_corners_in_grid(&img, &start, Some(grid), cell, &p, &mut pts).expect("refined");
+            worst_plain = worst_plain.max(max_corner_error(&plain, &truth));
+            worst_fixed = worst_fixed.max(fixed).max(max_corner_error(&again, &truth));
+        }
+        eprintln!(
+            "gain {gain} offset {offset} blur {sigma}: uncorrected {worst_plain:.4} corrected {worst_fixed:.4} px"
+        );
+        // the clipping moves the uncorrected corners by ≥ 0.05 px (the bias is ≈ 0.04–0.15 px per
+        // edge here); corrected, the worst corner of the three markers is at most half that. Not
+        // tighter: the correction is one bias per marker from a few white cells' inner edges,
+        // whose points scatter by ±0.1 px on a tilted, clipped render (measured: ×1.3 gain 0.209
+        // -> 0.074 px worst, 0.17/0.16 -> 0.025/0.022 px on the other two markers)
+        assert!(
+            worst_plain > 0.05,
+            "gain {gain} offset {offset}: the test's clipping does not bias ({worst_plain:.4})"
+        );
+        assert!(
+            worst_fixed < 0.5 * worst_plain,
+            "gain {gain} offset {offset} blur {sigma}: corrected {worst_fixed:.4} px vs uncorrected {worst_plain:.4}"
+        );
+    }
+}
+
+/// Unclipped markers (levels well inside 0..255, or a noise-free render at exactly 0 and 255) are
+/// refined as without the layout: the correction is not applied to a bias it cannot tell from
+/// its own noise.
+#[test]
+fn unclipped_markers_are_not_corrected() {
+    use touchdown_vision::detect::refine::{MarkerGrid, RefineParams, refine_corners, refine_corners_in_grid};
+    let d = dict();
+    let grid = MarkerGrid { cells: d.marker_size() + 2, border_cells: 1 };
+    for (k, side) in [50.0, 90.0, 140.0].into_iter().enumerate() {
+        let truth = square_corners(160.4, 121.7, side, 0.2 + 0.7 * k as f64, 0.2, 500.0);
+        let img = render(d, 5 + k as u32, truth, (320, 240), 1.0, Background::Flat(180), 4);
+        let start = truth.map(|c| [c[0].round(), c[1].round()]);
+        let cell = side / grid.cells as f64;
+        let mut pts = Vec::new();
+        let p = RefineParams::default();
+        let plain = refine_corners(&img, &start, cell, &p, &mut pts).expect("refined");
+        let with = refine_corners_in_grid(&img, &start, Some(grid), cell, &p, &mut pts).expect("refined");
+        assert_eq!(plain, with, "side {side}");
+    }
+}

@@ -629,6 +629,7 @@ impl<'d> ArucoDetector<'d> {
         let max_hamming = (self.dict.max_correction_bits() as f64 * p.error_correction_rate).floor() as u32;
         let refine_on = p.corner_refinement == CornerRefinement::Edges;
         let refine_params = p.refine;
+        let layout = refine::MarkerGrid { cells: grid, border_cells: p.marker_border_bits };
         let report_rejected = p.report_rejected;
         let min_marker_distance_rate = p.min_marker_distance_rate;
         for ci in 0..self.candidates.len() {
@@ -665,8 +666,14 @@ impl<'d> ArucoDetector<'d> {
         if refine_on {
             for m in &mut self.markers {
                 let cell_px = perimeter(&m.corners_px) / 4.0 / grid as f64;
-                if let Some(c) = refine::refine_corners(img, &m.corners_px, cell_px, &refine_params, &mut self.edge_pts)
-                {
+                if let Some(c) = refine::refine_corners_in_grid(
+                    img,
+                    &m.corners_px,
+                    Some(layout),
+                    cell_px,
+                    &refine_params,
+                    &mut self.edge_pts,
+                ) {
                     m.corners_px = c;
                     m.refined = true;
                 }

@@ -10,9 +10,28 @@
 //! The edge in a profile is where the intensity crosses the midpoint of the levels found at
 //! ±`a` from the steepest point. For a step edge seen through any symmetric blur, and for the
 //! box-integrated (anti-aliased) step of a sharp render, that crossing is the edge itself.
+//!
+//! # Clipped levels
+//! An 8-bit sensor clips: a white printed beyond 255 (gain, offset, a bright light) or a black
+//! pushed below 0 reads as the clip level, the mid-level between the plateaus is no longer the
+//! edge's, and every outer edge moves by the same bias `b` (inwards when the white clips, outwards
+//! when the black does; bench/aruco/saturation_check.py: 0.06–0.17 px per corner). The bias
+//! depends on the unknown true level and edge-spread width, so a single profile cannot tell it.
+//! But the black border has two edges of the same two levels with opposite orientation: the
+//! outer edge (border → quiet zone) and, where a code cell next to the border is white, the inner
+//! edge (border → cell). Both move by `b` towards the dark side, so the border's apparent width
+//! is off by 2b, while its true width is known (border cells / cells of the side, through the
+//! homography of the fitted outer lines). When at least `CLIP_FRACTION` of a marker's profiles
+//! read a clip level, [`refine_corners_in_grid`] measures the inner edges in the middle half of
+//! the white cells, takes the median width difference over the marker, and, if it exceeds
+//! `CLIP_SIGNIFICANCE` standard deviations of its estimate, moves the four outer lines outwards
+//! by `b` and intersects them again. It needs no model of the blur or the true levels; an
+//! unclipped marker whose levels are exactly 0 or 255 (a noise-free render) measures no
+//! significant bias and is left as it was.
 
 use touchdown_core::image::GrayImage;
 
+use super::homography::Homography;
 use super::sample::{bilinear, bilinear_inside, segment_inside};
 
 /// Tunables of the refinement (all in pixels unless stated).
@@ -160,6 +179,131 @@ fn edge_along(at: impl Fn(f64) -> Option<f64>, k: i32, a: f64, min_contrast: f64
     None
 }
 
+/// Levels (grey) at or beyond which a plateau read is taken as clipped by the 8-bit range.
+const CLIP_LOW: f64 = 0.5;
+/// See [`CLIP_LOW`].
+const CLIP_HIGH: f64 = 254.5;
+/// Fraction of a marker's last-pass profiles that must read a clipped plateau for the clipping
+/// correction to run: below it the clipped reads are a few noisy pixels, whose effect on the
+/// mid-level is below the correction's own noise.
+const CLIP_FRACTION: f64 = 0.25;
+/// Smallest cell (px) for the clipping correction: the inner edge is probed in the middle half
+/// of a white cell with the plateau `a` ≥ 1 px on both sides, which needs cells of 4 px or more.
+const CLIP_MIN_CELL_PX: f64 = 4.0;
+/// Largest edge bias (px, and at most this fraction of a cell) the clipping correction applies;
+/// a larger estimate means the inner edges were not measured cleanly (a clipped 8-bit edge moves
+/// by at most about half its edge-spread width, ≈ 0.1–0.3 px on the bench), and it is dropped.
+const CLIP_MAX_BIAS_PX: f64 = 0.5;
+/// See [`CLIP_MAX_BIAS_PX`].
+const CLIP_MAX_BIAS_CELLS: f64 = 0.1;
+/// Fewest inner-edge points for a bias estimate.
+const CLIP_MIN_POINTS: usize = 8;
+/// A bias is applied only when it exceeds this many standard deviations of its estimate.
+const CLIP_SIGNIFICANCE: f64 = 3.0;
+
+/// The cell layout of a marker (what the clipping correction needs to find its inner edges).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct MarkerGrid {
+    /// Cells per side including the black border (marker size + 2 · border cells).
+    pub cells: usize,
+    /// Width of the black border in cells (≥ 1).
+    pub border_cells: usize,
+}
+
+/// Point at fraction `t` along side `side` (from corner `side` to the next, clockwise TL, TR, BR,
+/// BL) and depth `depth` (fraction of the side, inwards) of the unit square.
+fn unit_point(side: usize, t: f64, depth: f64) -> [f64; 2] {
+    match side {
+        0 => [t, depth],
+        1 => [1.0 - depth, t],
+        2 => [1.0 - t, 1.0 - depth],
+        _ => [depth, 1.0 - t],
+    }
+}
+
+/// The clipping correction (see the module docs): measures, on each side, the inner edge of the
+/// black border where the adjacent code cell is white, compares the border's apparent width with
+/// the width the outer lines' own homography predicts, and moves each outer line outwards by the
+/// bias that difference reveals. `None` when the inner edges cannot be measured.
+#[allow(clippy::too_many_arguments)]
+fn clip_corrected(
+    img: &GrayImage,
+    corners: &[[f64; 2]; 4],
+    lines: &[Line; 4],
+    g: MarkerGrid,
+    mid: f64,
+    cell_px: f64,
+    p: &RefineParams,
+    pts: &mut Vec<[f64; 2]>,
+) -> Option<[[f64; 2]; 4]> {
+    let (n_cells, bb) = (g.cells, g.border_cells.max(1));
+    if n_cells <= 2 * bb {
+        return None;
+    }
+    let unit = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+    let h = Homography::from_pairs(&unit, corners)?;
+    let inv = 1.0 / n_cells as f64;
+    let a = (0.5 * cell_px).clamp(1.0, 2.5);
+    // profiles per white cell: in its middle half, about one per pixel, 2 to 8
+    let per_cell = ((0.5 * cell_px).round() as usize).clamp(2, 8);
+    // the expected width of the border from the outer line minus the measured one, at every
+    // inner-edge point of the marker (pooled: one bias for the whole marker, the sides' own
+    // estimates from a few white cells each being noisier than their differences)
+    pts.clear();
+    for (side, line) in lines.iter().enumerate() {
+        let n = line.n;
+        // dark (border) outside, light (cell) inside: the profile runs inwards
+        let inward = [-n[0], -n[1]];
+        for j in bb..n_cells - bb {
+            // a white cell next to the border: its centre is lighter than the edges' mid-level
+            let centre = h.apply(unit_point(side, (j as f64 + 0.5) * inv, (bb as f64 + 0.5) * inv))?;
+            if bilinear(img, centre[0], centre[1]).is_none_or(|v| v <= mid) {
+                continue;
+            }
+            for k in 0..per_cell {
+                let t = (j as f64 + 0.25 + 0.5 * (k as f64 + 0.5) / per_cell as f64) * inv;
+                let m = h.apply(unit_point(side, t, bb as f64 * inv))?;
+                if let Some(e) = edge_offset(img, m, inward, 1.0, a, p.min_contrast) {
+                    // the distances from the outer line of the measured and the expected inner edge
+                    let measured = line.d - (n[0] * (m[0] + e.s * inward[0]) + n[1] * (m[1] + e.s * inward[1]));
+                    let expected = line.d - (n[0] * m[0] + n[1] * m[1]);
+                    pts.push([expected - measured, 0.0]);
+                }
+            }
+        }
+    }
+    if pts.len() < CLIP_MIN_POINTS {
+        return None;
+    }
+    pts.sort_by(|x, y| x[0].total_cmp(&y[0]));
+    let k = pts.len();
+    let diff = pts[k / 2][0];
+    // the spread of the median: 1.4826 · MAD / √k, times 1.25 (the median's efficiency)
+    for q in pts.iter_mut() {
+        q[1] = (q[0] - diff).abs();
+    }
+    pts.sort_by(|x, y| x[1].total_cmp(&y[1]));
+    let sigma = 1.25 * 1.4826 * pts[k / 2][1] / (k as f64).sqrt();
+    // each outer line is `b` inside the true edge and each inner edge `b` outside its true place,
+    // and the outer lines' homography shrinks the expected width by 2b·bb/cells
+    let b = diff / (2.0 * (1.0 - bb as f64 * inv));
+    let cap = CLIP_MAX_BIAS_PX.min(CLIP_MAX_BIAS_CELLS * cell_px);
+    // a bias indistinguishable from the measurement's noise is not applied (an unclipped edge at
+    // exactly 0 or 255, e.g. a noise-free render, reads as clipped but has no bias)
+    if b.is_nan() || b.abs() > cap || b.abs() < CLIP_SIGNIFICANCE * sigma / (2.0 * (1.0 - bb as f64 * inv)) {
+        return None;
+    }
+    let mut moved = *lines;
+    for l in moved.iter_mut() {
+        l.d += b;
+    }
+    let mut out = [[0.0; 2]; 4];
+    for i in 0..4 {
+        out[i] = intersect(&moved[(i + 3) % 4], &moved[i])?;
+    }
+    Some(out)
+}
+
 /// Refines the corners of a marker (clockwise TL, TR, BR, BL, dark border inside, light
 /// outside). `cell_px` is the approximate side of one cell in pixels; `pts` is scratch.
 /// Returns `None` when an edge cannot be measured, in which case the caller keeps its corners.
@@ -170,7 +314,24 @@ pub fn refine_corners(
     p: &RefineParams,
     pts: &mut Vec<[f64; 2]>,
 ) -> Option<[[f64; 2]; 4]> {
+    refine_corners_in_grid(img, corners, None, cell_px, p, pts)
+}
+
+/// [`refine_corners`] for a marker of known layout: with `grid`, a marker whose edge profiles
+/// read clipped levels gets the clipping correction of the module docs (without it, or without
+/// clipping, the result is [`refine_corners`]'s).
+pub fn refine_corners_in_grid(
+    img: &GrayImage,
+    corners: &[[f64; 2]; 4],
+    grid: Option<MarkerGrid>,
+    cell_px: f64,
+    p: &RefineParams,
+    pts: &mut Vec<[f64; 2]>,
+) -> Option<[[f64; 2]; 4]> {
     let mut cur = *corners;
+    let mut lines = [Line { n: [0.0, 0.0], d: 0.0 }; 4];
+    // last pass: profiles whose plateau reads a clip level, profiles, sum of dark and light levels
+    let (mut clipped, mut profiles, mut dark_sum, mut light_sum) = (0usize, 0usize, 0.0, 0.0);
     // plateau distance: far enough to clear a box-filtered edge pixel (1.5 px), short of the
     // next cell (whose colour is unknown); blurred edges of small markers get what is possible
     let a = (0.5 * cell_px).clamp(1.0, 2.5);
@@ -182,7 +343,7 @@ pub fn refine_corners(
         } else {
             (COARSE_SAMPLES_PER_PX, COARSE_MAX_SAMPLES)
         };
-        let mut lines = [Line { n: [0.0, 0.0], d: 0.0 }; 4];
+        let last = pass + 1 == passes;
         for (side, line) in lines.iter_mut().enumerate() {
             let (p0, p1) = (cur[side], cur[(side + 1) % 4]);
             let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
@@ -202,6 +363,12 @@ pub fn refine_corners(
                 let q = [p0[0] + d[0] * t, p0[1] + d[1] * t];
                 if let Some(e) = edge_offset(img, q, n, range, a, p.min_contrast) {
                     pts.push([q[0] + e.s * n[0], q[1] + e.s * n[1]]);
+                    if last {
+                        profiles += 1;
+                        clipped += usize::from(e.dark <= CLIP_LOW || e.light >= CLIP_HIGH);
+                        dark_sum += e.dark;
+                        light_sum += e.light;
+                    }
                 }
             }
             if pts.len() < 4 {
@@ -243,6 +410,16 @@ pub fn refine_corners(
         }
         cur = next;
         range = (0.5 * a).max(1.0);
+    }
+    if let Some(g) = grid
+        && profiles > 0
+        && clipped as f64 >= CLIP_FRACTION * profiles as f64
+        && cell_px >= CLIP_MIN_CELL_PX
+    {
+        let mid = 0.5 * (dark_sum + light_sum) / profiles as f64;
+        if let Some(c) = clip_corrected(img, &cur, &lines, g, mid, cell_px, p, pts) {
+            cur = c;
+        }
     }
     // contour corners are within about a pixel of the true ones (plus what blur shifts), so a
     // larger move means an edge was mislocated; small markers get a tighter bound (half a cell

@@ -66,6 +66,18 @@ pub fn threshold_streaming(img: &GrayImage, window: usize, c: i32, sums: &mut Ro
         // the column sums when both apply, the steady state)
         let add = (y + r < h).then(|| &data[(y + r) * w..(y + r + 1) * w]);
         let drop = (y > r).then(|| &data[(y - r - 1) * w..(y - r) * w]);
+        // a row whose window gains the same pixels it loses keeps its column sums; if its own
+        // pixels also equal the previous row's, its output is the previous row's (exact: every
+        // input of the rule is the same). Uniform stretches of an image (a plain background, a
+        // letterbox) then cost two row comparisons instead of the box sums.
+        if let (Some(a), Some(d)) = (add, drop)
+            && y > r + 1
+            && a == d
+            && data[y * w..(y + 1) * w] == data[(y - 1) * w..y * w]
+        {
+            out.copy_within(y * pw..(y + 1) * pw, (y + 1) * pw);
+            continue;
+        }
         match (add, drop) {
             (Some(a), Some(d)) => {
                 for ((c, &va), &vd) in sums.col.iter_mut().zip(a).zip(d) {
@@ -220,6 +232,34 @@ mod tests {
             }
         }
         out
+    }
+
+    /// Images made of runs of identical rows (the shortcut that copies the previous output row)
+    /// threshold as the direct rule does.
+    #[test]
+    fn matches_naive_on_repeated_rows() {
+        let mut rng = touchdown_core::rng::Rng::new(4);
+        let mut sums = RowSums::default();
+        for trial in 0..40 {
+            let (w, h) = (1 + rng.below(70) as usize, 1 + rng.below(70) as usize);
+            let mut data = vec![0u8; w * h];
+            let mut row: Vec<u8> = (0..w).map(|_| rng.below(256) as u8).collect();
+            for y in 0..h {
+                // new rows now and then, sometimes a flat one; otherwise the row above again
+                if rng.below(6) == 0 {
+                    let flat = rng.below(2) == 0;
+                    let v = rng.below(256) as u8;
+                    row = (0..w).map(|_| if flat { v } else { rng.below(256) as u8 }).collect();
+                }
+                data[y * w..(y + 1) * w].copy_from_slice(&row);
+            }
+            let img = GrayImage::from_vec(w, h, data).unwrap();
+            for window in [3usize, 7, 13] {
+                let mut out = vec![9u8; (w + 2) * (h + 2)];
+                threshold_streaming(&img, window, 7, &mut sums, &mut out);
+                assert_eq!(out, naive(&img, window, 7), "trial {trial}: {w}×{h} window {window}");
+            }
+        }
     }
 
     #[test]
