@@ -25,19 +25,24 @@
 //! # Tracking window (sensor windowing)
 //! Once the helipad has been seen, the front end only needs the pixels around it in the next
 //! frame. With tracking on ([`ArucoFront::with_roi_tracking`], a marker id to track) the front end
-//! asks ([`MarkerFront::next_roi`]) for the window around the tracked marker's corners
-//! ([`PixelRect::around_points`]) grown by [`ROI_EXACT_MARGIN_PX`] plus an allowance for the
-//! image motion until the next frame ([`motion_allowance_px`]), and detects
-//! ([`ArucoDetector::detect_in`]) in the window the frame holds ([`Frame::roi`]) ∩ the window it
-//! asked for. The detector's result in a window is bit-identical to the whole image's for a marker
-//! at least [`ROI_EXACT_MARGIN_PX`] inside it, so as long as the marker moves less than the
-//! allowance between two frames, tracking changes the cost, not the result.
+//! asks ([`MarkerFront::next_roi`]) for the window of [`tracking_window`]: the tracked marker's
+//! corners, and from the second consecutive frame on their constant-velocity prediction for the
+//! next frame, grown by the detector's exactness margin
+//! ([`DetectorParams::roi_exact_margin_px`], 14 px with the defaults) plus an allowance for the
+//! image motion ([`motion_allowance_px`]) or for the prediction's error
+//! ([`prediction_allowance_px`]); it detects ([`ArucoDetector::detect_in`]) in the window the
+//! frame holds ([`Frame::roi`]) ∩ the window it asked for. The detector's result in a window is
+//! bit-identical to the whole image's for a marker at least that margin inside it, so as long as
+//! the marker lands within the allowance, tracking changes the cost, not the result.
 //!
 //! - **Which marker**: the one id given (the helipad's, `landing.estimator.marker_id`): the front
 //!   end knows the dictionary, not the target, and the estimator uses that id only. Other markers
 //!   of the dictionary are seen while they lie in the window, and missed outside it.
 //! - **Lost track**: after a frame in which the tracked marker was not found, the next request is
 //!   the whole image (re-acquisition): a lost track costs one frame.
+//! - **Prediction**: only from the marker's corners on two consecutive frames ([`Frame::seq`]
+//!   one apart, through [`MarkerFront::observe_frame`]); the first frame of a track, a frame after
+//!   a gap and [`MarkerFront::observe`] (no sequence number) get the wider motion allowance.
 //! - **Off** (the default of [`ArucoFront::new`], the paper's behaviour): every frame is searched
 //!   whole (within [`Frame::roi`], when a source exposes a window anyway).
 
@@ -45,7 +50,7 @@ use serde::{Deserialize, Serialize};
 use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::messages::{Frame, MarkerObservation};
 use touchdown_vision::camera::CameraModel;
-use touchdown_vision::detect::{ArucoDetector, DetectorParams, ROI_EXACT_MARGIN_PX};
+use touchdown_vision::detect::{ArucoDetector, DetectorParams};
 use touchdown_vision::dictionary::Dictionary;
 use touchdown_vision::pose::{PlanarPose, SquarePose, solve_square};
 
@@ -110,25 +115,88 @@ impl PoseSelection {
     }
 }
 
-/// Floor (px) of the image-motion allowance of the tracking window ([`motion_allowance_px`]).
+/// Floor (px) of the image-motion allowance of the tracking window without a prediction
+/// ([`motion_allowance_px`]).
 pub const TRACK_MOTION_FLOOR_PX: f64 = 24.0;
 
-/// Image-motion allowance per pixel of marker side ([`motion_allowance_px`]).
+/// Image-motion allowance per pixel of marker side without a prediction ([`motion_allowance_px`]).
 pub const TRACK_MOTION_PER_SIDE: f64 = 0.25;
 
+/// Floor (px) of the allowance for the error of the motion prediction ([`prediction_allowance_px`]).
+pub const TRACK_PREDICTION_FLOOR_PX: f64 = 8.0;
+
+/// Allowance for the error of the motion prediction per pixel of marker side
+/// ([`prediction_allowance_px`]).
+pub const TRACK_PREDICTION_PER_SIDE: f64 = 0.05;
+
 /// How far (px) the tracked marker may move in the image between two frames with the tracking
-/// window still holding it [`ROI_EXACT_MARGIN_PX`] inside (so that detection in the window is
-/// exact): `max(TRACK_MOTION_FLOOR_PX, TRACK_MOTION_PER_SIDE · side_px)` for a marker of
+/// window still holding it the detector's exactness margin inside
+/// ([`DetectorParams::roi_exact_margin_px`]), when there is no prediction (the first frame of a
+/// track): `max(TRACK_MOTION_FLOOR_PX, TRACK_MOTION_PER_SIDE · side_px)` for a marker of
 /// `side_px` (its longest side in the image).
 ///
 /// Two causes move the pad in the image between frames at 20 Hz: a rotation of the camera moves
 /// every pixel by about `f · ω · Δt` whatever the distance (the floor), and the vehicle's motion
 /// relative to the pad scales the pad's image with its size (the proportional term: a descent at
 /// speed `v` from height `h` grows a side `s` by `s · v · Δt / h`, a horizontal speed moves it by
-/// `s · v · Δt / L` for a marker of side `L`). Measured on default seed-1 `sim land` flights
-/// (640 × 480, 20 Hz, tracking off): see ARCHITECTURE.md "Tracking window".
+/// `s · v · Δt / L` for a marker of side `L`). Measured on default `sim land` flights
+/// (640 × 480, 20 Hz): see ARCHITECTURE.md "Tracking window".
 pub fn motion_allowance_px(side_px: f64) -> f64 {
     if side_px.is_finite() { TRACK_MOTION_FLOOR_PX.max(TRACK_MOTION_PER_SIDE * side_px) } else { TRACK_MOTION_FLOOR_PX }
+}
+
+/// How far (px) the tracked marker may land from the constant-velocity prediction of its corners
+/// (see [`tracking_window`]) with the window still holding it the exactness margin inside:
+/// `max(TRACK_PREDICTION_FLOOR_PX, TRACK_PREDICTION_PER_SIDE · side_px)`.
+///
+/// The prediction carries the image motion of the last frame interval on; what is left is its
+/// change over one interval (the camera's angular acceleration, the vehicle's acceleration
+/// relative to the pad, the detector's corner noise twice). Measured on the default flights:
+/// see ARCHITECTURE.md "Tracking window".
+pub fn prediction_allowance_px(side_px: f64) -> f64 {
+    if side_px.is_finite() {
+        TRACK_PREDICTION_FLOOR_PX.max(TRACK_PREDICTION_PER_SIDE * side_px)
+    } else {
+        TRACK_PREDICTION_FLOOR_PX
+    }
+}
+
+/// The longest side (px) of a marker's image.
+fn side_px(c: &[[f64; 2]; 4]) -> f64 {
+    (0..4).map(|k| (c[k][0] - c[(k + 1) % 4][0]).hypot(c[k][1] - c[(k + 1) % 4][1])).fold(0.0, f64::max)
+}
+
+/// The window (in a `width` × `height` image) the front end asks for after seeing the tracked
+/// marker at `corners_px`, given where it was on the frame before (`previous_px`, `None` when
+/// it was not seen there or the frames are not consecutive), for a detector whose exactness
+/// margin is `exact_margin_px` ([`DetectorParams::roi_exact_margin_px`]):
+/// - with `previous_px`: the box of the corners now and of their constant-velocity prediction
+///   for the next frame (`2 · now − previous`, corner by corner) grown by `exact_margin_px` +
+///   [`prediction_allowance_px`] (the box holds both, so a marker that stops is covered as well
+///   as one that goes on);
+/// - without: the corners' box grown by `exact_margin_px` + [`motion_allowance_px`].
+///
+/// Clipped to the image (empty for non-finite corners).
+pub fn tracking_window(
+    corners_px: &[[f64; 2]; 4],
+    previous_px: Option<&[[f64; 2]; 4]>,
+    exact_margin_px: usize,
+    width: usize,
+    height: usize,
+) -> PixelRect {
+    let side = side_px(corners_px);
+    match previous_px {
+        Some(prev) => {
+            let mut points = [[0.0; 2]; 8];
+            for k in 0..4 {
+                points[k] = corners_px[k];
+                points[4 + k] = [2.0 * corners_px[k][0] - prev[k][0], 2.0 * corners_px[k][1] - prev[k][1]];
+            }
+            let margin_px = exact_margin_px as f64 + prediction_allowance_px(side);
+            PixelRect::around_points(&points, margin_px, width, height)
+        }
+        None => PixelRect::around_points(corners_px, exact_margin_px as f64 + motion_allowance_px(side), width, height),
+    }
 }
 
 /// Detection + pose with the workspace's own detector and IPPE solver.
@@ -140,6 +208,11 @@ pub struct ArucoFront {
     selection: PoseSelection,
     /// The marker id followed by the tracking window; `None`: tracking off.
     track_id: Option<u32>,
+    /// The detector's exactness margin ([`DetectorParams::roi_exact_margin_px`]).
+    exact_margin_px: usize,
+    /// The tracked marker's corners on the last frame looked at and that frame's sequence number
+    /// (`None`: not seen on it, or no sequence number), for the motion prediction.
+    last_track: Option<([[f64; 2]; 4], Option<u64>)>,
     /// The window asked for the next frame (`None`: the whole image) and the image size it is for.
     next_window: Option<(PixelRect, [usize; 2])>,
     /// Markers whose pose failed (degenerate corners...), counted for diagnostics.
@@ -161,6 +234,7 @@ impl ArucoFront {
         marker_size_m: f64,
     ) -> Result<Self, FrontError> {
         let dict = Dictionary::predefined(dictionary).map_err(|e| FrontError(e.to_string()))?;
+        let exact_margin_px = params.roi_exact_margin_px();
         let detector = ArucoDetector::new(dict, params).map_err(|e| FrontError(e.to_string()))?;
         if !(marker_size_m.is_finite() && marker_size_m > 0.0) {
             return Err(FrontError(format!("marker size must be a positive length, got {marker_size_m} m")));
@@ -171,6 +245,8 @@ impl ArucoFront {
             marker_size_m,
             selection: PoseSelection::default(),
             track_id: None,
+            exact_margin_px,
+            last_track: None,
             next_window: None,
             pose_failures: 0,
             prior_overrides: 0,
@@ -192,7 +268,13 @@ impl ArucoFront {
     pub fn with_roi_tracking(mut self, track_id: Option<u32>) -> Self {
         self.track_id = track_id;
         self.next_window = None;
+        self.last_track = None;
         self
+    }
+    /// The margin (px) the tracking window keeps around the tracked marker's corners beyond the
+    /// motion allowance: the detector's [`DetectorParams::roi_exact_margin_px`].
+    pub fn exact_margin_px(&self) -> usize {
+        self.exact_margin_px
     }
     /// The marker id tracked in a window, `None` when tracking is off.
     pub fn roi_tracking(&self) -> Option<u32> {
@@ -221,23 +303,24 @@ impl ArucoFront {
         image: &GrayImage,
         window: PixelRect,
         prior: &ViewPrior,
+        seq: Option<u64>,
     ) -> Result<Vec<MarkerObservation>, FrontError> {
         let (w, h) = (image.width(), image.height());
         self.next_window = None;
+        // the tracked marker on the frame just before this one, for the prediction
+        let previous = match (self.last_track.take(), seq) {
+            (Some((c, Some(prev_seq))), Some(seq)) if prev_seq.checked_add(1) == Some(seq) => Some(c),
+            _ => None,
+        };
         if w == 0 || h == 0 || window.is_empty() {
             return Ok(Vec::new());
         }
         let markers = self.detector.detect_in(image, window).map_err(|e| FrontError(e.to_string()))?;
-        let mut tracked: Vec<[f64; 2]> = Vec::new();
-        let mut side_px: f64 = 0.0;
+        let mut tracked: Vec<[[f64; 2]; 4]> = Vec::new();
         let mut out = Vec::with_capacity(markers.len());
         for m in markers {
             if Some(m.id) == self.track_id {
-                tracked.extend_from_slice(&m.corners_px);
-                for k in 0..4 {
-                    let (a, b) = (m.corners_px[k], m.corners_px[(k + 1) % 4]);
-                    side_px = side_px.max((a[0] - b[0]).hypot(a[1] - b[1]));
-                }
+                tracked.push(m.corners_px);
             }
             match solve_square(&m.corners_px, self.marker_size_m, &self.camera) {
                 Ok(p) => {
@@ -261,13 +344,27 @@ impl ArucoFront {
                 Err(_) => self.pose_failures += 1,
             }
         }
-        if !tracked.is_empty() {
-            let margin_px = ROI_EXACT_MARGIN_PX as f64 + motion_allowance_px(side_px);
-            let next = PixelRect::around_points(&tracked, margin_px, w, h);
-            // a window as large as the image is no window
-            if !next.is_empty() && next != PixelRect::full(w, h) {
-                self.next_window = Some((next, [w, h]));
+        let next = match tracked.as_slice() {
+            [] => None,
+            [one] => {
+                self.last_track = Some((*one, seq));
+                Some(tracking_window(one, previous.as_ref(), self.exact_margin_px, w, h))
             }
+            // the id seen twice (a copy of the pad, a reflection): no prediction, a window around
+            // all of them with the allowance of the largest
+            many => {
+                let side = many.iter().map(side_px).fold(0.0, f64::max);
+                let points: Vec<[f64; 2]> = many.iter().flatten().copied().collect();
+                let margin_px = self.exact_margin_px as f64 + motion_allowance_px(side);
+                Some(PixelRect::around_points(&points, margin_px, w, h))
+            }
+        };
+        // a window as large as the image is no window
+        if let Some(next) = next
+            && !next.is_empty()
+            && next != PixelRect::full(w, h)
+        {
+            self.next_window = Some((next, [w, h]));
         }
         Ok(out)
     }
@@ -276,7 +373,7 @@ impl ArucoFront {
 impl MarkerFront for ArucoFront {
     /// The whole image (a tracking front end still updates its window from what it finds).
     fn observe(&mut self, image: &GrayImage, prior: &ViewPrior) -> Result<Vec<MarkerObservation>, FrontError> {
-        self.observe_in(image, PixelRect::full(image.width(), image.height()), prior)
+        self.observe_in(image, PixelRect::full(image.width(), image.height()), prior, None)
     }
 
     /// The window the frame holds ([`Frame::roi`], the whole image when `None`) ∩ the window this
@@ -291,7 +388,7 @@ impl MarkerFront for ArucoFront {
         {
             window = window.intersect(&asked);
         }
-        self.observe_in(&frame.image, window, prior)
+        self.observe_in(&frame.image, window, prior, Some(frame.seq))
     }
 
     fn next_roi(&self) -> Option<PixelRect> {

@@ -1,7 +1,9 @@
 //! The tracking window of `ArucoFront` (module docs of `touchdown_landing::front`, "Tracking
-//! window"): the window follows the tracked marker, a lost marker costs one frame (the next request
-//! is the whole image), the front end reads no pixel outside the window a frame holds or the
-//! window it asked for, and `mission::fly` passes the front end's request to the frame source.
+//! window"): the window follows the tracked marker (around its last position on the first frame
+//! of a track, around its constant-velocity prediction on consecutive frames), a lost marker
+//! costs one frame (the next request is the whole image), the front end reads no pixel outside
+//! the window a frame holds or the window it asked for, and `mission::fly` passes the front end's
+//! request to the frame source.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use nalgebra::Vector3;
@@ -12,11 +14,11 @@ use touchdown_core::messages::{FlightMode, Frame, GotoSetpoint, LandedState, Mar
 use touchdown_core::mount::MountChain;
 use touchdown_core::seams::{Autopilot, AutopilotError, FrameSource, FrameSourceError};
 use touchdown_landing::estimator::{Estimator, EstimatorConfig};
-use touchdown_landing::front::{ArucoFront, motion_allowance_px};
+use touchdown_landing::front::{ArucoFront, motion_allowance_px, prediction_allowance_px, tracking_window};
 use touchdown_landing::mission::{Controller, FrontError, MarkerFront, Mission, MissionOutcome, ViewPrior, fly};
 use touchdown_landing::strategy::{Strategy, StrategyConfig};
 use touchdown_vision::camera::CameraModel;
-use touchdown_vision::detect::{DetectorParams, ROI_EXACT_MARGIN_PX};
+use touchdown_vision::detect::DetectorParams;
 use touchdown_vision::dictionary::Dictionary;
 use touchdown_vision::marker::render_marker;
 
@@ -110,10 +112,14 @@ fn the_window_surrounds_the_tracked_marker_with_the_exact_margin_and_the_allowan
     assert_eq!(ids(&obs), vec![TARGET]);
     let c = obs[0].corners_px;
     let win = f.next_roi().expect("a window once the marker is seen");
-    let margin = ROI_EXACT_MARGIN_PX as f64 + motion_allowance_px(side_of(&c));
+    let exact = f.exact_margin_px();
+    assert_eq!(exact, DetectorParams::default().roi_exact_margin_px(), "the detector's own margin");
+    // the first frame of a track: no prediction, the motion allowance around the corners
+    let margin = exact as f64 + motion_allowance_px(side_of(&c));
     assert_eq!(win, PixelRect::around_points(&c, margin, W, H));
-    // the exact margin is there whatever the motion: the marker lies ≥ 32 px inside
-    assert!(win.contains_rect(&PixelRect::around_points(&c, ROI_EXACT_MARGIN_PX as f64, W, H)));
+    assert_eq!(win, tracking_window(&c, None, exact, W, H));
+    // the exact margin is there whatever the motion: the marker lies that far inside
+    assert!(win.contains_rect(&PixelRect::around_points(&c, exact as f64, W, H)));
     assert!(win.area() < W * H / 4, "{win:?}");
     // a marker of another id does not hold a window
     let mut g = front(Some(TARGET));
@@ -124,11 +130,42 @@ fn the_window_surrounds_the_tracked_marker_with_the_exact_margin_and_the_allowan
 }
 
 #[test]
+fn on_consecutive_frames_the_window_follows_the_predicted_motion() {
+    let mut f = front(Some(TARGET));
+    let c0 = f.observe_frame(&frame(0, scene(200, 150, 80), None), &ViewPrior::none()).unwrap()[0].corners_px;
+    let c1 = f.observe_frame(&frame(1, scene(212, 157, 80), None), &ViewPrior::none()).unwrap()[0].corners_px;
+    let win = f.next_roi().unwrap();
+    let exact = f.exact_margin_px();
+    assert_eq!(win, tracking_window(&c1, Some(&c0), exact, W, H));
+    // it holds the marker the exact margin + the prediction allowance around where it is and
+    // around where it goes at this speed (12 px right, 7 down per frame)
+    let predicted: [[f64; 2]; 4] = std::array::from_fn(|k| [2.0 * c1[k][0] - c0[k][0], 2.0 * c1[k][1] - c0[k][1]]);
+    let grown = exact as f64 + prediction_allowance_px(side_of(&c1));
+    assert!(win.contains_rect(&PixelRect::around_points(&c1, grown, W, H)));
+    assert!(win.contains_rect(&PixelRect::around_points(&predicted, grown, W, H)));
+    // narrower than the first frame's window in the direction the marker does not move
+    let first = tracking_window(&c1, None, exact, W, H);
+    assert!(win.height < first.height && win.area() < first.area(), "{win:?} vs {first:?}");
+    // not consecutive (a frame in between was not looked at): no prediction
+    let mut g = front(Some(TARGET));
+    g.observe_frame(&frame(0, scene(200, 150, 80), None), &ViewPrior::none()).unwrap();
+    g.observe_frame(&frame(2, scene(212, 157, 80), None), &ViewPrior::none()).unwrap();
+    assert_eq!(g.next_roi(), Some(first));
+    // nor through `observe`, which has no frame number
+    let mut h = front(Some(TARGET));
+    h.observe(&scene(200, 150, 80), &ViewPrior::none()).unwrap();
+    h.observe(&scene(212, 157, 80), &ViewPrior::none()).unwrap();
+    assert_eq!(h.next_roi(), Some(first));
+}
+
+#[test]
 fn detection_in_the_window_equals_the_whole_image_to_the_bit() {
-    // tracking on and off see the same marker, corners and pose, as long as the marker moved
-    // less than the allowance (here 10 px right, 6 px down)
+    // tracking on and off see the same marker, corners and pose, as long as the marker lands
+    // within the allowance: 10 px right, 6 px down (first window: the motion allowance), the same
+    // again (predicted exactly), then 16 px right and 4 down (6 px right and 2 up of the
+    // prediction: within its 8-px allowance)
     let (mut on, mut off) = (front(Some(TARGET)), front(None));
-    for (k, (x, y)) in [(200usize, 150usize), (210, 156), (220, 162)].into_iter().enumerate() {
+    for (k, (x, y)) in [(200usize, 150usize), (210, 156), (220, 162), (236, 166)].into_iter().enumerate() {
         let img = scene(x, y, 80);
         let asked = on.next_roi();
         let exposed = asked.map_or(img.clone(), |w| outside(&img, w, None));
@@ -153,7 +190,8 @@ fn a_marker_leaving_the_window_is_found_again_on_the_next_whole_frame() {
     let found = f.observe_frame(&frame(2, far, None), &ViewPrior::none()).unwrap();
     assert_eq!(ids(&found), vec![TARGET]);
     let again = f.next_roi().unwrap();
-    assert!(again.contains_rect(&PixelRect::around_points(&found[0].corners_px, ROI_EXACT_MARGIN_PX as f64, W, H)));
+    let exact = f.exact_margin_px() as f64;
+    assert!(again.contains_rect(&PixelRect::around_points(&found[0].corners_px, exact, W, H)));
 }
 
 #[test]
@@ -163,7 +201,8 @@ fn no_pixel_outside_the_exposed_or_asked_window_is_read() {
         f.observe_frame(&frame(0, scene(300, 200, 70), None), &ViewPrior::none()).unwrap()
     };
     assert_eq!(ids(&clean), vec![TARGET]);
-    let win = PixelRect::around_points(&clean[0].corners_px, ROI_EXACT_MARGIN_PX as f64 + 20.0, W, H);
+    let exact = front(None).exact_margin_px() as f64;
+    let win = PixelRect::around_points(&clean[0].corners_px, exact + 20.0, W, H);
     // the scene inside the window, false markers everywhere outside it
     let poisoned = {
         let mut p = poison();

@@ -2,45 +2,51 @@
 //! around the helipad against the same landing with whole frames.
 //!
 //! What holds by construction: the simulator's window is the whole frame's render inside it (pixel
-//! for pixel) and `ArucoDetector::detect_in` is bit-identical to `detect` for a marker lying
-//! `ROI_EXACT_MARGIN_PX` inside the window. So while the pad's motion between two frames keeps it
-//! that far inside the window asked for (checked on the whole-frame flight with the front end's
-//! own window rule), both flights see the same corners, make the same estimates and commands, and
-//! fly the same trajectory, to the bit. The first frame that breaks the precondition may change
-//! the flight; the tests find it on the whole-frame flight and assert identity up to it, and of
-//! the whole flight when there is none.
+//! for pixel) and `ArucoDetector::detect_in` is bit-identical to `detect` for a marker lying the
+//! detector's exactness margin (`DetectorParams::roi_exact_margin_px`) inside the window. So while
+//! the pad lands within the window's allowance (around its constant-velocity prediction from the
+//! last two frames, or around its last position on the first frame of a track; checked on the
+//! whole-frame flight with the front end's own rule, `touchdown_landing::front::tracking_window`),
+//! both flights see the same corners, make the same estimates and commands, and fly the same
+//! trajectory, to the bit. The first frame that breaks the precondition may change the flight;
+//! the tests find it on the whole-frame flight and assert identity up to it, and of the whole
+//! flight when there is none.
 #![allow(clippy::unwrap_used)]
 
 use touchdown::cmd::sim_land::{FlightOptions, FlightResult, FlightRow, fly, window_stats};
 use touchdown::config::SimLandConfig;
 use touchdown_core::image::PixelRect;
-use touchdown_landing::front::motion_allowance_px;
-use touchdown_vision::detect::ROI_EXACT_MARGIN_PX;
+use touchdown_landing::front::{motion_allowance_px, prediction_allowance_px, tracking_window};
+use touchdown_vision::detect::DetectorParams;
+
+/// The exactness margin of the front end's detector (`SimLandConfig::aruco_front` uses the
+/// default parameters).
+fn exact_margin_px() -> usize {
+    DetectorParams::default().roi_exact_margin_px()
+}
 
 /// The longest side (px) of a marker's image.
 fn side_px(c: &[[f64; 2]; 4]) -> f64 {
     (0..4).map(|k| (c[k][0] - c[(k + 1) % 4][0]).hypot(c[k][1] - c[(k + 1) % 4][1])).fold(0.0, f64::max)
 }
 
-/// The window the front end asks for after seeing the pad at `c` (its rule, restated).
-fn window_after(c: &[[f64; 2]; 4], w: usize, h: usize) -> PixelRect {
-    PixelRect::around_points(c, ROI_EXACT_MARGIN_PX as f64 + motion_allowance_px(side_px(c)), w, h)
-}
-
 /// Per frame of a whole-frame flight: whether the tracking flight's detection of that frame is
-/// exact by construction (no window asked for, or the pad lies `ROI_EXACT_MARGIN_PX` inside it).
+/// exact by construction (no window asked for, or the pad lies the exactness margin inside the
+/// window the front end's rule asks for after the frames before).
 fn exact_by_construction(rows: &[FlightRow], w: usize, h: usize) -> Vec<bool> {
+    let margin = exact_margin_px() as f64;
     let mut out = Vec::with_capacity(rows.len());
+    // the pad on the last two frames looked at (consecutive frames: one row per frame)
     let mut prev: Option<[[f64; 2]; 4]> = None;
+    let mut prev2: Option<[[f64; 2]; 4]> = None;
     for r in rows {
         let ok = match (prev, r.target_corners_px) {
             // no window asked (pad not seen on the previous frame): the whole image is searched
             (None, _) => true,
             (Some(p), Some(c)) => {
-                let asked = window_after(&p, w, h);
+                let asked = tracking_window(&p, prev2.as_ref(), exact_margin_px(), w, h);
                 // a window as large as the image is no window
-                asked == PixelRect::full(w, h)
-                    || asked.contains_rect(&PixelRect::around_points(&c, ROI_EXACT_MARGIN_PX as f64, w, h))
+                asked == PixelRect::full(w, h) || asked.contains_rect(&PixelRect::around_points(&c, margin, w, h))
             }
             // the pad vanished from the whole frame: whether it was inside the window cannot be
             // told; the window holds nothing the whole image did not show only if the pad is gone
@@ -49,7 +55,9 @@ fn exact_by_construction(rows: &[FlightRow], w: usize, h: usize) -> Vec<bool> {
             (Some(_), None) => true,
         };
         out.push(ok);
-        prev = if r.image_px > 0 { r.target_corners_px } else { None };
+        let now = if r.image_px > 0 { r.target_corners_px } else { None };
+        prev2 = if now.is_some() { prev } else { None };
+        prev = now;
     }
     out
 }
@@ -91,15 +99,29 @@ fn flights(cfg: &SimLandConfig, seed: u64) -> (FlightResult, FlightResult) {
     (on, off)
 }
 
-/// The pad's image motion between consecutive frames of `rows` (both with the pad): the largest
-/// corner displacement along x or y (the window is a rectangle), px, with the pad's side (px) on
-/// the first of the two frames.
-fn pad_motion(rows: &[FlightRow]) -> Vec<(f64, f64)> {
-    rows.windows(2)
-        .filter_map(|p| {
-            let (a, b) = (p[0].target_corners_px?, p[1].target_corners_px?);
-            let d = (0..4).map(|k| (a[k][0] - b[k][0]).abs().max((a[k][1] - b[k][1]).abs())).fold(0.0, f64::max);
-            Some((d, side_px(&a)))
+/// How far the pad's corners lie outside the box of `points` (px, the largest overshoot of any
+/// side; 0 inside).
+fn outside_box(c: &[[f64; 2]; 4], points: &[[f64; 2]]) -> f64 {
+    let lo = |k: usize| points.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
+    let hi = |k: usize| points.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max);
+    c.iter().map(|p| (lo(0) - p[0]).max(p[0] - hi(0)).max(lo(1) - p[1]).max(p[1] - hi(1))).fold(0.0, f64::max)
+}
+
+/// The pad's image motion between consecutive frames of `rows` (both with the pad): per frame
+/// pair, the pad's side (px) on the first frame, how far its corners moved out of their box (px),
+/// and, when the pad was also on the frame before, how far they landed outside the box of the
+/// corners and their constant-velocity prediction (px; what the prediction allowance covers).
+fn pad_motion(rows: &[FlightRow]) -> Vec<(f64, f64, Option<f64>)> {
+    let corners: Vec<Option<[[f64; 2]; 4]>> = rows.iter().map(|r| r.target_corners_px).collect();
+    (1..corners.len())
+        .filter_map(|k| {
+            let (a, b) = (corners[k - 1]?, corners[k]?);
+            let predicted = k.checked_sub(2).and_then(|j| corners[j]).map(|z| {
+                let mut pts: Vec<[f64; 2]> = a.to_vec();
+                pts.extend((0..4).map(|i| [2.0 * a[i][0] - z[i][0], 2.0 * a[i][1] - z[i][1]]));
+                outside_box(&b, &pts)
+            });
+            Some((side_px(&a), outside_box(&b, &a), predicted))
         })
         .collect()
 }
@@ -126,12 +148,18 @@ fn check(cfg: &SimLandConfig, seed: u64) -> Comparison {
     );
     let motion = pad_motion(&off.rows);
     for (lo, hi) in [(0.0, 30.0), (30.0, 100.0), (100.0, f64::INFINITY)] {
-        let m: Vec<&(f64, f64)> = motion.iter().filter(|(_, s)| *s >= lo && *s < hi).collect();
-        let max = m.iter().map(|(d, _)| *d).fold(0.0, f64::max);
-        let excess = m.iter().map(|(d, s)| d - motion_allowance_px(*s)).fold(f64::NEG_INFINITY, f64::max);
+        let m: Vec<&(f64, f64, Option<f64>)> = motion.iter().filter(|(s, _, _)| *s >= lo && *s < hi).collect();
+        let max = m.iter().map(|(_, d, _)| *d).fold(0.0, f64::max);
+        let excess = m.iter().map(|(s, d, _)| d - motion_allowance_px(*s)).fold(f64::NEG_INFINITY, f64::max);
+        let pred: Vec<(f64, f64)> = m.iter().filter_map(|(s, _, p)| p.map(|p| (*s, p))).collect();
+        let pred_max = pred.iter().map(|(_, p)| *p).fold(0.0, f64::max);
+        let pred_excess = pred.iter().map(|(s, p)| p - prediction_allowance_px(*s)).fold(f64::NEG_INFINITY, f64::max);
         eprintln!(
-            "  pad side {lo}..{hi} px: {} frame pairs, largest motion {max:.1} px, largest excess over the allowance {excess:.1} px",
-            m.len()
+            "  pad side {lo}..{hi} px: {} frame pairs, largest motion {max:.1} px (excess over the motion allowance \
+             {excess:.1} px); {} with a prediction, largest miss {pred_max:.1} px (excess over the prediction \
+             allowance {pred_excess:.1} px)",
+            m.len(),
+            pred.len()
         );
     }
     // the whole-frame flight exposes whole frames only
@@ -185,4 +213,53 @@ fn tracking_window_changes_the_cost_not_the_flight() {
 #[ignore]
 fn default_seed_1_flight_with_and_without_tracking() {
     check(&SimLandConfig::default(), 1);
+}
+
+/// Measurement, not a check: the helipad's corners on every frame of the default flights (seeds
+/// 1-5, exponential and linear descent, tracking on: the same flights as with whole frames while
+/// the precondition holds, see above), printed to stderr as
+/// `corners SEED DESCENT FRAME IMAGED x0 y0 x1 y1 x2 y2 x3 y3` (NaN: no pad) for the analysis of
+/// the motion allowance in ARCHITECTURE.md "Tracking window". Expensive: run with
+/// `cargo test --release -p touchdown --test sim_land_tracking -- --ignored --nocapture pad_corners`.
+#[test]
+#[ignore]
+fn pad_corners_of_the_default_flights() {
+    use rayon::prelude::*;
+    use touchdown_landing::strategy::Descent;
+    let jobs: Vec<(u64, Descent)> = (1..=5).flat_map(|s| [(s, Descent::Exp), (s, Descent::Linear)]).collect();
+    let out: Vec<String> = jobs
+        .par_iter()
+        .map(|&(seed, descent)| {
+            let mut cfg = SimLandConfig::default();
+            cfg.landing.strategy.descent = descent;
+            cfg.landing.roi_tracking = true;
+            let opts = FlightOptions { seed, correction: None, gps_baseline: false, annotate_frames: 0 };
+            let r = fly(&cfg, &opts, &mut |_, _, _| {}).unwrap();
+            let ws = window_stats(&r.rows);
+            let mut s = format!(
+                "flight {seed} {} frames {} imaged {} whole {} exposed {:.4} detections {} error {:?}\n",
+                descent.name(),
+                r.rows.len(),
+                ws.frames_with_image,
+                ws.whole_frames,
+                ws.mean_exposed_fraction,
+                r.summary.detections,
+                r.summary.touchdown_error_m
+            );
+            for (k, row) in r.rows.iter().enumerate() {
+                let c = row.target_corners_px.unwrap_or([[f64::NAN; 2]; 4]);
+                let flat: Vec<String> = c.iter().flatten().map(|v| format!("{v:.3}")).collect();
+                s += &format!(
+                    "corners {seed} {} {k} {} {}\n",
+                    descent.name(),
+                    u8::from(row.image_px > 0),
+                    flat.join(" ")
+                );
+            }
+            s
+        })
+        .collect();
+    for s in out {
+        eprint!("{s}");
+    }
 }
