@@ -161,6 +161,45 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
         }
     }
     g.finish();
+    // motion-blurred tracking windows as the landing renders them: the exposure of a descent at
+    // 1.5 m/s with 0.3 m/s of drift and 10 °/s of yaw, and a fast one (3 m/s, 40 °/s of roll), at
+    // 20, 10 and 2 m (the windows of the landing front end around the helipad)
+    let mut g = c.benchmark_group("render_blur_1thread");
+    let dt = 0.005;
+    for (name, height, win) in [
+        ("20m", 20.0, PixelRect { x0: 290, y0: 210, width: 60, height: 60 }),
+        ("10m", 10.0, PixelRect { x0: 240, y0: 160, width: 160, height: 160 }),
+        ("2m", 2.0, PixelRect { x0: 100, y0: 40, width: 440, height: 400 }),
+    ] {
+        let v = vehicle(0.05, 0.03, -height, 1.0, -2.0, 20.0);
+        let descent = vehicle(0.05 + 0.3 * dt, 0.03, -height + 1.5 * dt, 1.0, -2.0, 20.0 + 10.0 * dt);
+        let fast = vehicle(0.05 + 3.0 * dt, 0.03, -height, 1.0 + 40.0 * dt, -2.0, 20.0);
+        let start = ned_from_camera(&cam, &v);
+        let mut r = Renderer::new(&textured, &cam).expect("renderer");
+        r.set_window(Some(win));
+        let mut rng = Rng::new(1);
+        let mut img = GrayImage::default();
+        g.bench_function(format!("still/{name}"), |b| {
+            pool.install(|| b.iter(|| r.render(black_box(&start), &mut rng, &mut img).expect("render")))
+        });
+        for (label, moved) in [("descent", descent), ("fast", fast)] {
+            let end = ned_from_camera(&cam, &moved);
+            r.render_motion(&start, &end, &mut rng, &mut img).expect("render");
+            let stats = r.last_stats();
+            eprintln!(
+                "{name} {label}: whole-image sub-frames {}, passes {}, sub-frames per pixel {:.2}",
+                r.motion_blur_samples(&start, &end),
+                stats.passes,
+                stats.pixels_shaded as f64 / win.area() as f64
+            );
+            g.bench_function(format!("{label}/{name}"), |b| {
+                pool.install(|| {
+                    b.iter(|| r.render_motion(black_box(&start), &end, &mut rng, &mut img).expect("render"))
+                })
+            });
+        }
+    }
+    g.finish();
     // a new renderer's first frame (what every hover and flight of an experiment pays): with a
     // cache of its own it bakes every tile; with a cache shared with a renderer that has rendered
     // the view (another flight over the same scene) it bakes none
