@@ -113,8 +113,7 @@ fn bench(c: &mut Criterion) {
     // a whole-frame oblique sequence through one new renderer with its own cache
     let mut g = c.benchmark_group("oblique_sequence_1thread");
     g.sample_size(10);
-    let mut cfg = SceneConfig::default();
-    cfg.calibration_target = Some(PrismConfig::default());
+    let cfg = SceneConfig { calibration_target: Some(PrismConfig::default()), ..Default::default() };
     let prism_scene = Scene::new(&cfg, 1).expect("scene");
     let poses: Vec<_> = spiral(10).iter().map(|v| ned_from_camera(&cam, v)).collect();
     g.bench_function("calibration_spiral_10_frames", |b| {

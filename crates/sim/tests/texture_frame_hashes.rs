@@ -79,8 +79,11 @@ fn still_frames_are_unchanged() {
     assert_eq!(got, want);
 }
 
-/// The two exposures of the blur tests: start and end vehicle poses and the window.
-fn exposures() -> [(Pose<Ned, Body>, Pose<Ned, Body>, PixelRect); 2] {
+/// An exposure: start and end vehicle poses and the window.
+type Exposure = (Pose<Ned, Body>, Pose<Ned, Body>, PixelRect);
+
+/// The two exposures of the blur tests.
+fn exposures() -> [Exposure; 2] {
     let r = |x0, y0, width, height| PixelRect { x0, y0, width, height };
     [
         (vehicle(0.5, 0.3, -10.0, 1.0, -2.0, 20.0), vehicle(0.6, 0.25, -10.0, 3.0, -3.0, 21.0), r(240, 160, 160, 160)),
@@ -151,8 +154,7 @@ fn blurred_window_frames_are_unchanged() {
 /// coarse horizon tiles the earlier ones did not need.
 #[test]
 fn oblique_sequence_is_unchanged() {
-    let mut cfg = SceneConfig::default();
-    cfg.calibration_target = Some(PrismConfig::default());
+    let cfg = SceneConfig { calibration_target: Some(PrismConfig::default()), ..Default::default() };
     let scene = Scene::new(&cfg, 3).unwrap();
     let cam = SimCamera::new(&SimCameraConfig::paper_table2()).unwrap();
     let mut r = Renderer::with_tile_cache(&scene, &cam, Default::default(), &TileCache::new(256)).unwrap();
