@@ -36,6 +36,10 @@
 //!   largest member fails to decode can still be found through another member.
 //! - Bits are sampled with bilinear interpolation at cell-centred sample points rather than by
 //!   nearest-neighbour warping.
+//! - Clipped levels: when a marker's edge profiles read the 8-bit clip levels, the common bias
+//!   that clipping gives every outer edge is measured on the black border's inner edges (the
+//!   border's apparent width against its known width) and removed ([`refine`] module docs).
+//!   OpenCV has no such step.
 
 pub mod bits;
 pub mod contours;
