@@ -29,6 +29,7 @@ use touchdown_core::pose::{Pose, Rotation, Vector};
 use crate::correction::CorrectionModel;
 use crate::filter::PadMeasurement;
 use crate::front::PoseSelection;
+use crate::mission::ViewPrior;
 
 /// The helipad's context information (the paper's Lib, Id, MS) and the estimator's timing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -287,6 +288,23 @@ impl Estimator {
     pub fn ground_normal_camera(&self, t_frame_s: f64) -> Option<Vector<Camera>> {
         let nav = self.history.at(t_frame_s - self.config.latency_s, self.config.max_extrapolation_s).ok()?;
         Some(ground_normal_in_camera(&nav, &self.mount))
+    }
+
+    /// What the vehicle knows about the view of a frame stamped `t_frame_s` before looking at it
+    /// (nav state interpolated as for [`Estimator::estimate`]): the ground normal in the camera
+    /// ([`Estimator::ground_normal_camera`]) and the camera's pose in the local NED frame; both
+    /// `None` when the history does not cover that time.
+    pub fn view_prior(&self, t_frame_s: f64) -> ViewPrior {
+        match self.history.at(t_frame_s - self.config.latency_s, self.config.max_extrapolation_s) {
+            Ok(nav) => {
+                let ned_from_body: Pose<Ned, Body> = Pose::from_parts(nav.attitude.rotation(), nav.p_ned_m);
+                ViewPrior {
+                    ground_normal_camera: Some(ground_normal_in_camera(&nav, &self.mount)),
+                    ned_from_camera: Some(ned_from_body * self.mount.body_from_camera()),
+                }
+            }
+            Err(_) => ViewPrior::none(),
+        }
     }
 
     /// The estimate from one observation of the helipad in a frame stamped `t_frame_s`.

@@ -39,7 +39,16 @@
 //!   end knows the dictionary, not the target, and the estimator uses that id only. Other markers
 //!   of the dictionary are seen while they lie in the window, and missed outside it.
 //! - **Lost track**: after a frame in which the tracked marker was not found, the next request is
-//!   the whole image (re-acquisition): a lost track costs one frame.
+//!   where its last fix predicts it ([`lost_marker_window`]): the marker's corners in NED from
+//!   that fix (its pose and the prior's camera pose, [`ViewPrior::ned_from_camera`]), projected
+//!   with the current frame's camera pose and grown by [`lost_allowance_px`]; an empty window
+//!   when that lies wholly outside the image (a body-fixed camera tilting away from the pad as
+//!   the vehicle accelerates towards it). Every [`TRACK_LOST_WHOLE_EVERY_FRAMES`]-th lost frame,
+//!   after [`TRACK_LOST_PREDICT_FRAMES`], without a camera pose, or where the projection is not
+//!   reliable, the whole image (re-acquisition even when the prediction is wrong, within 0.5 s).
+//!   On the default flights the prediction changes no detection (flights byte-identical to
+//!   tracking off, ARCHITECTURE.md "Tracking window"); it removes the whole frames of the first
+//!   manoeuvre, which were the largest single cost of a simulated flight.
 //! - **Prediction**: only from the marker's corners on two consecutive frames ([`Frame::seq`]
 //!   one apart, through [`MarkerFront::observe_frame`]); the first frame of a track, a frame after
 //!   a gap and [`MarkerFront::observe`] (no sequence number) get the wider motion allowance.
@@ -47,8 +56,10 @@
 //!   whole (within [`Frame::roi`], when a source exposes a window anyway).
 
 use serde::{Deserialize, Serialize};
+use touchdown_core::frames::{Camera, Marker, Ned};
 use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::messages::{Frame, MarkerObservation};
+use touchdown_core::pose::{Point, Pose};
 use touchdown_vision::camera::CameraModel;
 use touchdown_vision::detect::{ArucoDetector, DetectorParams};
 use touchdown_vision::dictionary::Dictionary;
@@ -161,6 +172,121 @@ pub fn prediction_allowance_px(side_px: f64) -> f64 {
     }
 }
 
+/// While the tracked marker is lost, every `TRACK_LOST_WHOLE_EVERY_FRAMES`-th frame is searched
+/// whole, whatever the prediction says ([`ArucoFront::with_roi_tracking`], "Lost track"): a wrong
+/// prediction delays re-acquisition by at most this many frames (0.5 s at 20 Hz).
+pub const TRACK_LOST_WHOLE_EVERY_FRAMES: u64 = 10;
+
+/// How long (frames) the tracked marker's last fix is used to predict where it lies once lost;
+/// after that, every frame is searched whole (the navigation estimate has drifted, and the pad may
+/// have been moved). 100 frames: 5 s at 20 Hz.
+pub const TRACK_LOST_PREDICT_FRAMES: u64 = 100;
+
+/// Floor (px) of the allowance around a lost marker's predicted image ([`lost_allowance_px`]).
+pub const TRACK_LOST_FLOOR_PX: f64 = 48.0;
+
+/// Allowance per pixel of predicted marker side around a lost marker's predicted image.
+pub const TRACK_LOST_PER_SIDE: f64 = 0.5;
+
+/// How far (px) a lost marker may lie from where its last fix and the current camera pose
+/// predict it: `max(TRACK_LOST_FLOOR_PX, TRACK_LOST_PER_SIDE · side_px)`. It covers one frame's
+/// image motion ([`motion_allowance_px`]: 24 px and 0.25 side) twice over, plus the error of the
+/// prediction itself: the fix's own error (the pose of a 15 px marker at 20 m is off by up to
+/// ≈ 0.5 m, ≈ 7 px at 20 m) and the drift of the navigation estimate since the fix (GPS random
+/// walk, heading bias: centimetres over the seconds a prediction is used, under 2 px at 20 m).
+pub fn lost_allowance_px(side_px: f64) -> f64 {
+    if side_px.is_finite() { TRACK_LOST_FLOOR_PX.max(TRACK_LOST_PER_SIDE * side_px) } else { TRACK_LOST_FLOOR_PX }
+}
+
+/// Where a marker whose corners were fixed at `corners_ned` lies in the image of a camera at
+/// `ned_from_camera`, as the tracking window for a lost marker (see [`ArucoFront::with_roi_tracking`]):
+/// - `Some(empty)`: the corners' image box, grown by [`lost_allowance_px`], lies wholly outside
+///   the image (nothing to look at);
+/// - `Some(window)`: otherwise the pixel box of the projected corners grown by the allowance,
+///   clipped to the image (empty when that misses the image);
+/// - `None`: no reliable prediction (a corner at or behind the camera, or beyond the image border
+///   where the lens's distortion stops being invertible): search the whole image.
+///
+/// The first test is made in undistorted normalised coordinates, against the box of the image
+/// border's undistorted points: the distortion polynomial can fold points far outside the field
+/// of view back into the image, so their distorted pixels are only trusted where the distortion's
+/// Jacobian stays positive all the way out from the border.
+pub fn lost_marker_window(
+    corners_ned: &[Point<Ned>; 4],
+    ned_from_camera: &Pose<Ned, Camera>,
+    camera: &CameraModel,
+    width: usize,
+    height: usize,
+) -> Option<PixelRect> {
+    if width == 0 || height == 0 {
+        return None;
+    }
+    let camera_from_ned = ned_from_camera.inverse();
+    let mut normalised = [[0.0f64; 2]; 4];
+    let mut p_camera = [[0.0f64; 3]; 4];
+    for (k, c) in corners_ned.iter().enumerate() {
+        let p = (camera_from_ned * *c).coords;
+        // a corner closer than 10 cm in front of the camera (or behind it) has no useful image
+        if !(p.z > 0.1 && p.x.is_finite() && p.y.is_finite()) {
+            return None;
+        }
+        normalised[k] = [p.x / p.z, p.y / p.z];
+        p_camera[k] = [p.x, p.y, p.z];
+    }
+    // the image border's undistorted extent (normalised): corners and edge midpoints
+    let (wf, hf) = ((width - 1) as f64, (height - 1) as f64);
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for px in
+        [[0.0, 0.0], [wf / 2.0, 0.0], [wf, 0.0], [wf, hf / 2.0], [wf, hf], [wf / 2.0, hf], [0.0, hf], [0.0, hf / 2.0]]
+    {
+        let q = camera.undistort_pixel(px).ok()?;
+        for a in 0..2 {
+            lo[a] = lo[a].min(q[a]);
+            hi[a] = hi[a].max(q[a]);
+        }
+    }
+    let side_norm = (0..4)
+        .map(|k| (normalised[k][0] - normalised[(k + 1) % 4][0]).hypot(normalised[k][1] - normalised[(k + 1) % 4][1]))
+        .fold(0.0, f64::max);
+    let f = camera.fx.min(camera.fy);
+    let allowance_px = lost_allowance_px(side_norm * f);
+    let grow = allowance_px / f;
+    let (mut blo, mut bhi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for n in &normalised {
+        for a in 0..2 {
+            blo[a] = blo[a].min(n[a]);
+            bhi[a] = bhi[a].max(n[a]);
+        }
+    }
+    let outside = (0..2).any(|a| bhi[a] + grow < lo[a] || blo[a] - grow > hi[a]);
+    if outside {
+        return Some(PixelRect::default());
+    }
+    // beyond the border the distortion must still be locally invertible along the way out to
+    // each corner (positive Jacobian determinant), else its pixels could be folded back
+    let r_image = [lo[0].hypot(lo[1]), lo[0].hypot(hi[1]), hi[0].hypot(lo[1]), hi[0].hypot(hi[1])]
+        .into_iter()
+        .fold(0.0, f64::max);
+    for n in &normalised {
+        let r = n[0].hypot(n[1]);
+        if r > r_image {
+            for i in 0..=8 {
+                let t = r_image / r + (1.0 - r_image / r) * i as f64 / 8.0;
+                let (_, jac) = camera.distort_normalized_with_jacobian(n[0] * t, n[1] * t);
+                if !(jac.determinant() > 0.0) {
+                    return None;
+                }
+            }
+        }
+    }
+    let mut px = [[0.0f64; 2]; 4];
+    for k in 0..4 {
+        px[k] = camera.project(&p_camera[k])?;
+    }
+    Some(PixelRect::around_points(&px, allowance_px, width, height))
+}
+
 /// The longest side (px) of a marker's image.
 fn side_px(c: &[[f64; 2]; 4]) -> f64 {
     (0..4).map(|k| (c[k][0] - c[(k + 1) % 4][0]).hypot(c[k][1] - c[(k + 1) % 4][1])).fold(0.0, f64::max)
@@ -215,6 +341,11 @@ pub struct ArucoFront {
     last_track: Option<([[f64; 2]; 4], Option<u64>)>,
     /// The window asked for the next frame (`None`: the whole image) and the image size it is for.
     next_window: Option<(PixelRect, [usize; 2])>,
+    /// The tracked marker's corners in the local NED frame from its last fix with a camera pose
+    /// ([`ViewPrior::ned_from_camera`]), for predicting where it lies once lost.
+    last_fix_ned: Option<[Point<Ned>; 4]>,
+    /// Frames looked at since the tracked marker was last seen (0: seen on the last one).
+    lost_frames: u64,
     /// Markers whose pose failed (degenerate corners...), counted for diagnostics.
     pose_failures: u64,
     /// Markers for which the prior chose IPPE's alternative over its `best`.
@@ -248,6 +379,8 @@ impl ArucoFront {
             exact_margin_px,
             last_track: None,
             next_window: None,
+            last_fix_ned: None,
+            lost_frames: 0,
             pose_failures: 0,
             prior_overrides: 0,
             prior_conflicts: 0,
@@ -269,6 +402,8 @@ impl ArucoFront {
         self.track_id = track_id;
         self.next_window = None;
         self.last_track = None;
+        self.last_fix_ned = None;
+        self.lost_frames = 0;
         self
     }
     /// The margin (px) the tracking window keeps around the tracked marker's corners beyond the
@@ -312,10 +447,14 @@ impl ArucoFront {
             (Some((c, Some(prev_seq))), Some(seq)) if prev_seq.checked_add(1) == Some(seq) => Some(c),
             _ => None,
         };
-        if w == 0 || h == 0 || window.is_empty() {
+        if w == 0 || h == 0 {
             return Ok(Vec::new());
         }
-        let markers = self.detector.detect_in(image, window).map_err(|e| FrontError(e.to_string()))?;
+        let markers: &[touchdown_vision::detect::DetectedMarker] = if window.is_empty() {
+            &[]
+        } else {
+            self.detector.detect_in(image, window).map_err(|e| FrontError(e.to_string()))?
+        };
         let mut tracked: Vec<[[f64; 2]; 4]> = Vec::new();
         let mut out = Vec::with_capacity(markers.len());
         for m in markers {
@@ -345,28 +484,63 @@ impl ArucoFront {
             }
         }
         let next = match tracked.as_slice() {
-            [] => None,
+            [] => self.lost_window(prior, w, h),
             [one] => {
+                self.lost_frames = 0;
+                self.last_fix_ned = self.fix_in_ned(one, prior);
                 self.last_track = Some((*one, seq));
-                Some(tracking_window(one, previous.as_ref(), self.exact_margin_px, w, h))
+                Some(tracking_window(one, previous.as_ref(), self.exact_margin_px, w, h)).filter(|r| !r.is_empty())
             }
             // the id seen twice (a copy of the pad, a reflection): no prediction, a window around
             // all of them with the allowance of the largest
             many => {
+                self.lost_frames = 0;
+                self.last_fix_ned = None;
                 let side = many.iter().map(side_px).fold(0.0, f64::max);
                 let points: Vec<[f64; 2]> = many.iter().flatten().copied().collect();
                 let margin_px = self.exact_margin_px as f64 + motion_allowance_px(side);
-                Some(PixelRect::around_points(&points, margin_px, w, h))
+                Some(PixelRect::around_points(&points, margin_px, w, h)).filter(|r| !r.is_empty())
             }
         };
-        // a window as large as the image is no window
+        // a window as large as the image is no window (an empty one is: nothing to look at)
         if let Some(next) = next
-            && !next.is_empty()
             && next != PixelRect::full(w, h)
         {
             self.next_window = Some((next, [w, h]));
         }
         Ok(out)
+    }
+
+    /// The tracked marker's corners in the local NED frame, from its corners in this image and
+    /// the prior's camera pose (`None` without a camera pose or when the pose fails).
+    fn fix_in_ned(&self, corners_px: &[[f64; 2]; 4], prior: &ViewPrior) -> Option<[Point<Ned>; 4]> {
+        let ned_from_camera = prior.ned_from_camera?;
+        let p = solve_square(corners_px, self.marker_size_m, &self.camera).ok()?;
+        let (chosen, _) = self.selection.choose(&p, prior);
+        let ned_from_marker: Pose<Ned, Marker> = ned_from_camera * chosen.camera_from_marker();
+        let s = self.marker_size_m / 2.0;
+        let corners =
+            [[-s, s], [s, s], [s, -s], [-s, -s]].map(|[x, y]| ned_from_marker * Point::<Marker>::new(x, y, 0.0));
+        corners.iter().all(|c| c.is_finite()).then_some(corners)
+    }
+
+    /// The window for the next frame after one without the tracked marker (tracking on): the
+    /// prediction of [`lost_marker_window`] from its last fix, except every
+    /// [`TRACK_LOST_WHOLE_EVERY_FRAMES`]-th lost frame and after [`TRACK_LOST_PREDICT_FRAMES`]
+    /// (the whole image, `None`).
+    fn lost_window(&mut self, prior: &ViewPrior, w: usize, h: usize) -> Option<PixelRect> {
+        if self.track_id.is_none() {
+            return None;
+        }
+        self.lost_frames = self.lost_frames.saturating_add(1);
+        if self.lost_frames > TRACK_LOST_PREDICT_FRAMES {
+            self.last_fix_ned = None;
+        }
+        if self.lost_frames % TRACK_LOST_WHOLE_EVERY_FRAMES == 0 {
+            return None;
+        }
+        let (fix, pose) = (self.last_fix_ned.as_ref()?, prior.ned_from_camera.as_ref()?);
+        lost_marker_window(fix, pose, &self.camera, w, h)
     }
 }
 
@@ -418,7 +592,7 @@ mod tests {
     }
 
     fn down() -> ViewPrior {
-        ViewPrior { ground_normal_camera: Some(Vector::new(0.0, 0.0, -2.0)) }
+        ViewPrior { ground_normal_camera: Some(Vector::new(0.0, 0.0, -2.0)), ned_from_camera: None }
     }
 
     #[test]
@@ -429,7 +603,7 @@ mod tests {
         let (c, conflict) = PoseSelection::LowestError.choose(&p, &down());
         assert_eq!((*c, conflict), (p.best, false));
         // a non-finite prior is no prior
-        let nan = ViewPrior { ground_normal_camera: Some(Vector::new(f64::NAN, 0.0, -1.0)) };
+        let nan = ViewPrior { ground_normal_camera: Some(Vector::new(f64::NAN, 0.0, -1.0)), ned_from_camera: None };
         assert_eq!(PoseSelection::default().choose(&p, &nan), (&p.best, false));
     }
 

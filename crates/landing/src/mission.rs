@@ -6,10 +6,10 @@
 //! [`FrameSource`] until the vehicle has landed, the controller gave up, or a time limit passed.
 //! The same loop flies the simulator and a real PX4: only the trait objects differ.
 
-use touchdown_core::frames::Camera;
+use touchdown_core::frames::{Camera, Ned};
 use touchdown_core::image::{GrayImage, PixelRect};
 use touchdown_core::messages::{Frame, LandedState, MarkerObservation, NavState};
-use touchdown_core::pose::Vector;
+use touchdown_core::pose::{Pose, Vector};
 use touchdown_core::seams::{Autopilot, AutopilotError, FrameSource, FrameSourceError};
 
 use crate::baseline::GpsBaseline;
@@ -43,6 +43,11 @@ pub struct ViewPrior {
     /// `None` when no navigation state covers the image time. See
     /// [`Estimator::ground_normal_camera`].
     pub ground_normal_camera: Option<Vector<Camera>>,
+    /// The camera's pose in the navigation's local NED frame at the image time (the navigation
+    /// position and attitude and the believed camera mount); `None` when no navigation state
+    /// covers the image time. A tracking front end predicts from it where a marker it has fixed
+    /// in NED lies in the image. See [`Estimator::view_prior`].
+    pub ned_from_camera: Option<Pose<Ned, Camera>>,
 }
 
 impl ViewPrior {
@@ -203,7 +208,7 @@ impl Mission {
             Controller::Vision(s) => {
                 // same condition as `needs_images`
                 if !s.phase().is_some_and(|p| p.is_final()) {
-                    let prior = ViewPrior { ground_normal_camera: self.estimator.ground_normal_camera(frame.t_s) };
+                    let prior = self.estimator.view_prior(frame.t_s);
                     match front.observe_frame(frame, &prior) {
                         Ok(obs) => report.observations = obs,
                         Err(e) => report.problem = Some(e.to_string()),

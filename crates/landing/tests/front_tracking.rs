@@ -1,7 +1,8 @@
 //! The tracking window of `ArucoFront` (module docs of `touchdown_landing::front`, "Tracking
 //! window"): the window follows the tracked marker (around its last position on the first frame
 //! of a track, around its constant-velocity prediction on consecutive frames), a lost marker
-//! costs one frame (the next request is the whole image), the front end reads no pixel outside
+//! is looked for where its last fix and the camera pose put it (the whole image without a camera
+//! pose, and every 10th lost frame), the front end reads no pixel outside
 //! the window a frame holds or the window it asked for, and `mission::fly` passes the front end's
 //! request to the frame source.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -336,4 +337,100 @@ fn fly_asks_for_the_whole_image_once_no_image_is_looked_at() {
     let (last, before) = frames.requests.split_last().unwrap();
     assert_eq!(*last, None, "{:?}", frames.requests);
     assert!(!before.is_empty() && before.iter().all(|r| r.is_some()), "{:?}", frames.requests);
+}
+
+/// A camera looking straight down from `height_m` above the NED origin, image x along east and
+/// image y along south: a ground point (n, e) is at camera (e, −n, height).
+fn nadir_camera(
+    height_m: f64,
+    north_m: f64,
+) -> touchdown_core::pose::Pose<touchdown_core::Ned, touchdown_core::Camera> {
+    use touchdown_core::pose::{Pose, Rotation};
+    let m = nalgebra::Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    Pose::from_parts(Rotation::from_matrix(&m), Vector3::new(north_m, 0.0, -height_m))
+}
+
+fn nadir_prior(height_m: f64, north_m: f64) -> ViewPrior {
+    ViewPrior {
+        ground_normal_camera: Some(touchdown_core::pose::Vector::new(0.0, 0.0, -1.0)),
+        ned_from_camera: Some(nadir_camera(height_m, north_m)),
+    }
+}
+
+#[test]
+fn a_lost_marker_is_looked_for_where_its_last_fix_puts_it() {
+    use touchdown_landing::front::{TRACK_LOST_PREDICT_FRAMES, TRACK_LOST_WHOLE_EVERY_FRAMES, lost_allowance_px};
+    let mut f = front(Some(TARGET));
+    // an 80 px marker of 1 m: about 3.7 m below a 95° camera (f ≈ 293 px)
+    let h = 3.7;
+    let img = scene(200, 150, 80);
+    let c = f.observe_frame(&frame(0, img.clone(), None), &nadir_prior(h, 0.0)).unwrap()[0].corners_px;
+    // lost (the marker is gone from the window): the camera has not moved, so the prediction is
+    // the marker's corners again (reprojected from its pose: within a pixel) grown by the allowance
+    let grey = GrayImage::new(W, H, 120);
+    let win = f.next_roi().unwrap();
+    assert!(f.observe_frame(&frame(1, outside(&grey, win, None), Some(win)), &nadir_prior(h, 0.0)).unwrap().is_empty());
+    let predicted = f.next_roi().expect("a predicted window, not the whole image");
+    let a = lost_allowance_px(side_of(&c));
+    assert!(predicted.contains_rect(&PixelRect::around_points(&c, a - 1.0, W, H)), "{predicted:?}");
+    assert!(PixelRect::around_points(&c, a + 1.0, W, H).contains_rect(&predicted), "{predicted:?}");
+    // found again in that window, the track goes on
+    let back =
+        f.observe_frame(&frame(2, outside(&img, predicted, None), Some(predicted)), &nadir_prior(h, 0.0)).unwrap();
+    assert_eq!(ids(&back), vec![TARGET]);
+    assert!(f.next_roi().unwrap().area() < predicted.area(), "tracking again: the tight window");
+    // lost with the camera 50 m away: nothing to expose (an empty window), except every
+    // TRACK_LOST_WHOLE_EVERY_FRAMES-th lost frame and once the fix is too old: the whole image
+    let mut asked = Vec::new();
+    for k in 0..TRACK_LOST_PREDICT_FRAMES + 5 {
+        let roi = f.next_roi();
+        let exposed = roi.map_or(grey.clone(), |w| outside(&grey, w, None));
+        assert!(f.observe_frame(&frame(3 + k, exposed, roi), &nadir_prior(h, 50.0)).unwrap().is_empty());
+        asked.push(f.next_roi());
+    }
+    for (k, roi) in asked.iter().enumerate() {
+        let lost = k as u64 + 1;
+        if lost > TRACK_LOST_PREDICT_FRAMES || lost % TRACK_LOST_WHOLE_EVERY_FRAMES == 0 {
+            assert_eq!(*roi, None, "lost frame {lost}: the whole image");
+        } else {
+            assert!(roi.is_some_and(|r| r.is_empty()), "lost frame {lost}: {roi:?}");
+        }
+    }
+    // without a camera pose there is no prediction: the whole image, as before
+    let mut g = front(Some(TARGET));
+    g.observe_frame(&frame(0, img.clone(), None), &nadir_prior(h, 0.0)).unwrap();
+    g.observe_frame(&frame(1, grey.clone(), None), &ViewPrior::none()).unwrap();
+    assert_eq!(g.next_roi(), None);
+}
+
+#[test]
+fn the_lost_marker_prediction_refuses_what_it_cannot_project() {
+    use touchdown_core::pose::Point;
+    use touchdown_landing::front::lost_marker_window;
+    let camera = CameraModel::from_hfov(W as u32, H as u32, 95f64.to_radians());
+    let square = |n: f64, e: f64| {
+        [[-0.5, -0.5], [-0.5, 0.5], [0.5, 0.5], [0.5, -0.5]].map(|[dn, de]| Point::new(n + dn, e + de, 0.0))
+    };
+    // under the camera: a window around the image centre
+    let w = lost_marker_window(&square(0.0, 0.0), &nadir_camera(20.0, 0.0), &camera, W, H).unwrap();
+    assert!(w.contains(320, 240) && !w.is_empty() && w.area() < W * H / 8, "{w:?}");
+    // far outside the field of view: empty
+    let far = lost_marker_window(&square(0.0, 60.0), &nadir_camera(20.0, 0.0), &camera, W, H);
+    assert_eq!(far.map(|r| r.is_empty()), Some(true));
+    // at the camera's height (a corner not in front of it): no prediction
+    assert_eq!(lost_marker_window(&square(0.0, 0.0), &nadir_camera(0.05, 0.0), &camera, W, H), None);
+    // a lens whose distortion folds just beyond the image border: k2 = −0.022, the radial map
+    // r(1 + k2 r⁴) stops increasing at r* = (1/(5·0.022))^¼ ≈ 1.736, while the border's corner
+    // (distorted radius 1.364) still undistorts, to r ≈ 1.58. A marker whose corners lie between
+    // r* and the allowance beyond the border is not projected through the fold.
+    let folding = CameraModel { dist: [0.0, -0.022, 0.0, 0.0, 0.0], ..camera };
+    assert!(folding.undistort_pixel([639.0, 479.0]).is_ok(), "the border itself undistorts");
+    let (n0, e0) = (-1.08 * 20.0, 1.40 * 20.0); // camera (x, y) = (e, −n) / h ≈ (1.40, 1.08)
+    let beyond = square(n0, e0);
+    let (_, jac) = folding.distort_normalized_with_jacobian(1.425, 1.105);
+    assert!(jac.determinant() < 0.0, "the fold is there: {}", jac.determinant());
+    assert_eq!(lost_marker_window(&beyond, &nadir_camera(20.0, 0.0), &folding, W, H), None);
+    // the same marker through the undistorted lens is projected (just outside: an empty window
+    // or a sliver at the edge, but a prediction)
+    assert!(lost_marker_window(&beyond, &nadir_camera(20.0, 0.0), &camera, W, H).is_some());
 }

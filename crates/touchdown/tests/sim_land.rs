@@ -80,7 +80,10 @@ fn gps_baseline_lands_near_the_pad_and_is_deterministic() {
     let e = a.summary.touchdown_error_m.unwrap();
     assert!(e < 2.0, "touchdown error {e} m");
     assert_eq!(a.summary.detections, 0, "the baseline does not look");
-    assert_eq!(a.summary.setpoints, 1);
+    // the start (3, 3) m is 4.2 m from the pad, inside PX4's NAV_ACC_RAD (10 m, the baseline's
+    // `nav_acc_rad_m`): the mission LAND (land_at the pad) goes out at once, no goto first
+    assert_eq!(a.summary.setpoints, 0);
+    assert!(a.rows.iter().any(|r| r.command == "land_at"), "the baseline lands with land_at");
     let t = a.summary.time_s.unwrap();
     assert!(t > 5.0 && t < 60.0, "an 8 m land at ≤ 1.5 m/s: {t} s");
     let b = fly(&cfg, &opts, &mut |_, _, _| {}).unwrap();

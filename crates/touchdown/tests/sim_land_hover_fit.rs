@@ -17,7 +17,7 @@ use touchdown_core::seams::Autopilot;
 use touchdown_landing::correction::{BiasStatistic, FitOptions, FitSample, fit};
 use touchdown_landing::estimator::Estimator;
 use touchdown_landing::front::ArucoFront;
-use touchdown_landing::mission::{MarkerFront, ViewPrior};
+use touchdown_landing::mission::MarkerFront;
 use touchdown_sim::camera::SimCamera;
 use touchdown_sim::scene::Scene;
 use touchdown_sim::vehicle::SimVehicle;
@@ -68,7 +68,7 @@ fn static_hover_fit_writes_the_default_correction() {
             let frame = world.render_next().unwrap();
             let nav = world.nav().unwrap();
             est.push_nav(nav);
-            let prior = ViewPrior { ground_normal_camera: est.ground_normal_camera(frame.t_s) };
+            let prior = est.view_prior(frame.t_s);
             let obs = front.observe(&frame.image, &prior).unwrap();
             if let Ok(Some(e)) = est.process(frame.t_s, &obs) {
                 samples.push(FitSample {

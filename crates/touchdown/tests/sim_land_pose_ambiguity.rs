@@ -91,7 +91,7 @@ struct Seen {
 }
 
 fn see(front: &mut ArucoFront, v: &View, mount: &MountChain) -> Option<Seen> {
-    let prior = ViewPrior { ground_normal_camera: Some(ground_normal_in_camera(&v.nav, mount)) };
+    let prior = ViewPrior { ground_normal_camera: Some(ground_normal_in_camera(&v.nav, mount)), ned_from_camera: None };
     let obs = front.observe(&v.image, &prior).unwrap().into_iter().find(|o| o.id == 68)?;
     let est = estimate_with_nav(&v.nav, v.nav.t_s, &obs, mount, None).unwrap();
     let ned_from_body: Pose<Ned, Body> = Pose::from_parts(v.nav.attitude.rotation(), v.nav.p_ned_m);

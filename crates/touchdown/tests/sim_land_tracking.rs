@@ -4,19 +4,18 @@
 //! What holds by construction: the simulator's window is the whole frame's render inside it (pixel
 //! for pixel) and `ArucoDetector::detect_in` is bit-identical to `detect` for a marker lying the
 //! detector's exactness margin (`DetectorParams::roi_exact_margin_px`) inside the window. So while
-//! the pad lands within the window's allowance (around its constant-velocity prediction from the
-//! last two frames, or around its last position on the first frame of a track; checked on the
-//! whole-frame flight with the front end's own rule, `touchdown_landing::front::tracking_window`),
-//! both flights see the same corners, make the same estimates and commands, and fly the same
-//! trajectory, to the bit. The first frame that breaks the precondition may change the flight;
-//! the tests find it on the whole-frame flight and assert identity up to it, and of the whole
-//! flight when there is none.
+//! the whole-frame flight's pad lies that margin inside the window the tracking flight exposed on
+//! the same frame (whatever rule made it: around the pad, its constant-velocity prediction, or a
+//! lost pad's predicted position), both flights see the same corners, make the same estimates and
+//! commands, and fly the same trajectory, to the bit. The first frame that breaks the
+//! precondition may change the flight; the tests find it and assert identity up to it, and of
+//! the whole flight when there is none.
 #![allow(clippy::unwrap_used)]
 
 use touchdown::cmd::sim_land::{FlightOptions, FlightResult, FlightRow, fly, window_stats};
 use touchdown::config::SimLandConfig;
 use touchdown_core::image::PixelRect;
-use touchdown_landing::front::{motion_allowance_px, prediction_allowance_px, tracking_window};
+use touchdown_landing::front::{motion_allowance_px, prediction_allowance_px};
 use touchdown_vision::detect::DetectorParams;
 
 /// The exactness margin of the front end's detector (`SimLandConfig::aruco_front` uses the
@@ -30,36 +29,23 @@ fn side_px(c: &[[f64; 2]; 4]) -> f64 {
     (0..4).map(|k| (c[k][0] - c[(k + 1) % 4][0]).hypot(c[k][1] - c[(k + 1) % 4][1])).fold(0.0, f64::max)
 }
 
-/// Per frame of a whole-frame flight: whether the tracking flight's detection of that frame is
-/// exact by construction (no window asked for, or the pad lies the exactness margin inside the
-/// window the front end's rule asks for after the frames before).
-fn exact_by_construction(rows: &[FlightRow], w: usize, h: usize) -> Vec<bool> {
+/// Per frame: whether the tracking flight's detection of that frame is exact by construction,
+/// given that the two flights were identical on the frames before (so the tracking flight's
+/// window came from the same history): the tracking frame was whole, or the whole-frame flight's
+/// pad lies the exactness margin inside the window the tracking flight exposed. A frame whose
+/// whole image shows no pad counts as exact: a marker found in a window is found in the whole
+/// image (the window's pixels are the whole image's), so the tracking flight sees nothing too.
+/// This holds whatever rule made the window (around the pad, its prediction, or a lost pad's
+/// predicted position, empty when it lies out of view).
+fn exact_by_construction(on: &[FlightRow], off: &[FlightRow], w: usize, h: usize) -> Vec<bool> {
     let margin = exact_margin_px() as f64;
-    let mut out = Vec::with_capacity(rows.len());
-    // the pad on the last two frames looked at (consecutive frames: one row per frame)
-    let mut prev: Option<[[f64; 2]; 4]> = None;
-    let mut prev2: Option<[[f64; 2]; 4]> = None;
-    for r in rows {
-        let ok = match (prev, r.target_corners_px) {
-            // no window asked (pad not seen on the previous frame): the whole image is searched
-            (None, _) => true,
-            (Some(p), Some(c)) => {
-                let asked = tracking_window(&p, prev2.as_ref(), exact_margin_px(), w, h);
-                // a window as large as the image is no window
-                asked == PixelRect::full(w, h) || asked.contains_rect(&PixelRect::around_points(&c, margin, w, h))
-            }
-            // the pad vanished from the whole frame: whether it was inside the window cannot be
-            // told; the window holds nothing the whole image did not show only if the pad is gone
-            // (a marker found in a window is found in the whole image, the window's pixels being
-            // the whole image's), so the tracking flight sees nothing too
-            (Some(_), None) => true,
-        };
-        out.push(ok);
-        let now = if r.image_px > 0 { r.target_corners_px } else { None };
-        prev2 = if now.is_some() { prev } else { None };
-        prev = now;
-    }
-    out
+    on.iter()
+        .zip(off)
+        .map(|(a, b)| match (a.roi, b.target_corners_px) {
+            (None, _) | (_, None) => true,
+            (Some(win), Some(c)) => win.contains_rect(&PixelRect::around_points(&c, margin, w, h)),
+        })
+        .collect()
 }
 
 /// A row without its window (the only field the two flights may differ in by design), as text:
@@ -77,7 +63,7 @@ struct Comparison {
 }
 
 fn compare(on: &FlightResult, off: &FlightResult, w: usize, h: usize) -> Comparison {
-    let exact = exact_by_construction(&off.rows, w, h);
+    let exact = exact_by_construction(&on.rows, &off.rows, w, h);
     let n = on.rows.len().min(off.rows.len());
     let same = |k: usize| on.rows[k].target_corners_px == off.rows[k].target_corners_px;
     Comparison {

@@ -31,7 +31,7 @@ use touchdown_core::mount::MountChain;
 use touchdown_core::seams::Autopilot;
 use touchdown_landing::correction::{BiasStatistic, CorrectionFit, CorrectionModel, FitOptions, FitSample, fit};
 use touchdown_landing::estimator::Estimator;
-use touchdown_landing::mission::{MarkerFront, ViewPrior};
+use touchdown_landing::mission::MarkerFront;
 use touchdown_sim::camera::SimCamera;
 use touchdown_sim::scene::Scene;
 use touchdown_sim::vehicle::SimVehicle;
@@ -150,7 +150,7 @@ pub fn hover(cfg: &SimLandConfig, commanded_ned_m: &Vector3<f64>, samples: usize
         frames += 1;
         let nav = world.nav().context("nav")?;
         estimator.push_nav(nav);
-        let prior = ViewPrior { ground_normal_camera: estimator.ground_normal_camera(frame.t_s) };
+        let prior = estimator.view_prior(frame.t_s);
         let obs = front.observe_frame(&frame, &prior).map_err(|e| anyhow::anyhow!("detector: {e}"))?;
         // the tracking window for the next frame (the whole image when tracking is off)
         world.set_roi(front.next_roi());
