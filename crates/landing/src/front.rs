@@ -274,7 +274,8 @@ pub fn lost_marker_window(
             for i in 0..=8 {
                 let t = r_image / r + (1.0 - r_image / r) * i as f64 / 8.0;
                 let (_, jac) = camera.distort_normalized_with_jacobian(n[0] * t, n[1] * t);
-                if !(jac.determinant() > 0.0) {
+                // NaN counts as not invertible
+                if jac.determinant().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
                     return None;
                 }
             }
@@ -529,14 +530,12 @@ impl ArucoFront {
     /// [`TRACK_LOST_WHOLE_EVERY_FRAMES`]-th lost frame and after [`TRACK_LOST_PREDICT_FRAMES`]
     /// (the whole image, `None`).
     fn lost_window(&mut self, prior: &ViewPrior, w: usize, h: usize) -> Option<PixelRect> {
-        if self.track_id.is_none() {
-            return None;
-        }
+        self.track_id?;
         self.lost_frames = self.lost_frames.saturating_add(1);
         if self.lost_frames > TRACK_LOST_PREDICT_FRAMES {
             self.last_fix_ned = None;
         }
-        if self.lost_frames % TRACK_LOST_WHOLE_EVERY_FRAMES == 0 {
+        if self.lost_frames.is_multiple_of(TRACK_LOST_WHOLE_EVERY_FRAMES) {
             return None;
         }
         let (fix, pose) = (self.last_fix_ned.as_ref()?, prior.ned_from_camera.as_ref()?);

@@ -390,7 +390,7 @@ fn a_lost_marker_is_looked_for_where_its_last_fix_puts_it() {
     }
     for (k, roi) in asked.iter().enumerate() {
         let lost = k as u64 + 1;
-        if lost > TRACK_LOST_PREDICT_FRAMES || lost % TRACK_LOST_WHOLE_EVERY_FRAMES == 0 {
+        if lost > TRACK_LOST_PREDICT_FRAMES || lost.is_multiple_of(TRACK_LOST_WHOLE_EVERY_FRAMES) {
             assert_eq!(*roi, None, "lost frame {lost}: the whole image");
         } else {
             assert!(roi.is_some_and(|r| r.is_empty()), "lost frame {lost}: {roi:?}");
