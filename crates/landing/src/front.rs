@@ -153,7 +153,13 @@ pub const TRACK_PREDICTION_PER_SIDE: f64 = 0.05;
 /// `s · v · Δt / L` for a marker of side `L`). Measured on default `sim land` flights
 /// (640 × 480, 20 Hz): see ARCHITECTURE.md "Tracking window".
 pub fn motion_allowance_px(side_px: f64) -> f64 {
-    if side_px.is_finite() { TRACK_MOTION_FLOOR_PX.max(TRACK_MOTION_PER_SIDE * side_px) } else { TRACK_MOTION_FLOOR_PX }
+    floor_or_per_side(TRACK_MOTION_FLOOR_PX, TRACK_MOTION_PER_SIDE, side_px)
+}
+
+/// `max(floor_px, per_side · side_px)`, the floor alone for a non-finite side: the shape of every
+/// tracking allowance.
+fn floor_or_per_side(floor_px: f64, per_side: f64, side_px: f64) -> f64 {
+    if side_px.is_finite() { floor_px.max(per_side * side_px) } else { floor_px }
 }
 
 /// How far (px) the tracked marker may land from the constant-velocity prediction of its corners
@@ -165,11 +171,7 @@ pub fn motion_allowance_px(side_px: f64) -> f64 {
 /// relative to the pad, the detector's corner noise twice). Measured on the default flights:
 /// see ARCHITECTURE.md "Tracking window".
 pub fn prediction_allowance_px(side_px: f64) -> f64 {
-    if side_px.is_finite() {
-        TRACK_PREDICTION_FLOOR_PX.max(TRACK_PREDICTION_PER_SIDE * side_px)
-    } else {
-        TRACK_PREDICTION_FLOOR_PX
-    }
+    floor_or_per_side(TRACK_PREDICTION_FLOOR_PX, TRACK_PREDICTION_PER_SIDE, side_px)
 }
 
 /// While the tracked marker is lost, every `TRACK_LOST_WHOLE_EVERY_FRAMES`-th frame is searched
@@ -195,7 +197,7 @@ pub const TRACK_LOST_PER_SIDE: f64 = 0.5;
 /// ≈ 0.5 m, ≈ 7 px at 20 m) and the drift of the navigation estimate since the fix (GPS random
 /// walk, heading bias: centimetres over the seconds a prediction is used, under 2 px at 20 m).
 pub fn lost_allowance_px(side_px: f64) -> f64 {
-    if side_px.is_finite() { TRACK_LOST_FLOOR_PX.max(TRACK_LOST_PER_SIDE * side_px) } else { TRACK_LOST_FLOOR_PX }
+    floor_or_per_side(TRACK_LOST_FLOOR_PX, TRACK_LOST_PER_SIDE, side_px)
 }
 
 /// Where a marker whose corners were fixed at `corners_ned` lies in the image of a camera at
@@ -488,7 +490,9 @@ impl ArucoFront {
             [] => self.lost_window(prior, w, h),
             [one] => {
                 self.lost_frames = 0;
-                self.last_fix_ned = self.fix_in_ned(one, prior);
+                // the pose chosen above for this marker (none when it failed)
+                let pose = out.iter().find(|o| Some(o.id) == self.track_id).map(|o| o.camera_from_marker);
+                self.last_fix_ned = pose.and_then(|p| self.fix_in_ned(&p, prior));
                 self.last_track = Some((*one, seq));
                 Some(tracking_window(one, previous.as_ref(), self.exact_margin_px, w, h)).filter(|r| !r.is_empty())
             }
@@ -512,13 +516,11 @@ impl ArucoFront {
         Ok(out)
     }
 
-    /// The tracked marker's corners in the local NED frame, from its corners in this image and
-    /// the prior's camera pose (`None` without a camera pose or when the pose fails).
-    fn fix_in_ned(&self, corners_px: &[[f64; 2]; 4], prior: &ViewPrior) -> Option<[Point<Ned>; 4]> {
+    /// The tracked marker's corners in the local NED frame, from its pose in this image and the
+    /// prior's camera pose (`None` without a camera pose).
+    fn fix_in_ned(&self, camera_from_marker: &Pose<Camera, Marker>, prior: &ViewPrior) -> Option<[Point<Ned>; 4]> {
         let ned_from_camera = prior.ned_from_camera?;
-        let p = solve_square(corners_px, self.marker_size_m, &self.camera).ok()?;
-        let (chosen, _) = self.selection.choose(&p, prior);
-        let ned_from_marker: Pose<Ned, Marker> = ned_from_camera * chosen.camera_from_marker();
+        let ned_from_marker: Pose<Ned, Marker> = ned_from_camera * *camera_from_marker;
         let s = self.marker_size_m / 2.0;
         let corners =
             [[-s, s], [s, s], [s, -s], [-s, -s]].map(|[x, y]| ned_from_marker * Point::<Marker>::new(x, y, 0.0));
