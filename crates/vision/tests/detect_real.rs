@@ -15,6 +15,7 @@ use std::path::PathBuf;
 
 use serde_json::Value;
 use touchdown_core::image::GrayImage;
+use touchdown_vision::detect::homography::Homography;
 use touchdown_vision::detect::{ArucoDetector, DetectorParams};
 use touchdown_vision::dictionary::Dictionary;
 
@@ -126,7 +127,6 @@ fn same_ids_and_corners_as_opencv_on_real_photos() {
 /// RMS residual (px) of the best board-plane homography through the corners of a 5×7 grid board
 /// (id = row·5 + col, marker side 1, gap `gap` in marker sides), and the best gap on a 0.01 grid.
 fn board_residual(markers: &[(u32, [[f64; 2]; 4])]) -> (f64, f64) {
-    use touchdown_vision::detect::homography::Homography;
     let mut best = (f64::INFINITY, 0.0);
     for g in 5..=60 {
         let gap = g as f64 / 100.0;
@@ -139,16 +139,7 @@ fn board_residual(markers: &[(u32, [[f64; 2]; 4])]) -> (f64, f64) {
             from.extend_from_slice(&obj);
             to.extend_from_slice(c);
         }
-        let Some(h) = Homography::from_pairs(&from, &to) else { continue };
-        let ss: f64 = from
-            .iter()
-            .zip(&to)
-            .map(|(f, t)| {
-                let p = h.apply(*f).unwrap_or([f64::NAN, f64::NAN]);
-                (p[0] - t[0]).powi(2) + (p[1] - t[1]).powi(2)
-            })
-            .sum();
-        let rms = (ss / from.len() as f64).sqrt();
+        let Some(rms) = homography_rms(&from, &to) else { continue };
         if rms < best.0 {
             best = (rms, gap);
         }
@@ -259,7 +250,6 @@ fn charuco_marker(id: u32) -> Option<[[f64; 2]; 4]> {
 /// RMS residual (ideal px) of the best plane homography from the ChArUco board layout to the
 /// corners undistorted through `camera` (normalised coordinates scaled by fx, fy).
 fn charuco_residual(markers: &[(u32, [[f64; 2]; 4])], camera: &touchdown_vision::camera::CameraModel) -> f64 {
-    use touchdown_vision::detect::homography::Homography;
     let (fx, fy) = (camera.fx, camera.fy);
     let (mut from, mut to) = (Vec::new(), Vec::new());
     for (id, c) in markers {
@@ -270,16 +260,22 @@ fn charuco_residual(markers: &[(u32, [[f64; 2]; 4])], camera: &touchdown_vision:
             to.push([n[0] * fx, n[1] * fy]);
         }
     }
-    let h = Homography::from_pairs(&from, &to).expect("homography");
+    homography_rms(&from, &to).expect("homography")
+}
+
+/// RMS distance (px) of `to` from the points `from` mapped by the homography fitted to the
+/// pairs; `None` when no homography fits.
+fn homography_rms(from: &[[f64; 2]], to: &[[f64; 2]]) -> Option<f64> {
+    let h = Homography::from_pairs(from, to)?;
     let ss: f64 = from
         .iter()
-        .zip(&to)
+        .zip(to)
         .map(|(f, t)| {
             let p = h.apply(*f).unwrap_or([f64::NAN, f64::NAN]);
             (p[0] - t[0]).powi(2) + (p[1] - t[1]).powi(2)
         })
         .sum();
-    (ss / from.len() as f64).sqrt()
+    Some((ss / from.len() as f64).sqrt())
 }
 
 /// Objective accuracy on the five ChArUco photos: the marker corners of the flat board, undistorted
