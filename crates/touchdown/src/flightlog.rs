@@ -111,10 +111,10 @@ impl FlightLog {
             bail!("flight log row has {} extra values for {} extra columns", extra.len(), self.extra.len());
         }
         for v in extra {
-            if let Value::Text(t) = v {
-                if t.contains([',', '"', '\n', '\r']) {
-                    bail!("flight log text value {t:?} contains a CSV separator");
-                }
+            if let Value::Text(t) = v
+                && t.contains([',', '"', '\n', '\r'])
+            {
+                bail!("flight log text value {t:?} contains a CSV separator");
             }
         }
         let line = &mut self.csv;

@@ -170,14 +170,11 @@ fn synthetic_truth_within_three_sigma_and_opencv_agreement() {
         let obj = chessboard_object_points(s.cols, s.rows, s.square);
         let ours = calibrate(&s.detected, &obj, s.size, &CalibrationOptions::default()).expect("calibrates");
         let o = intrinsics(&ours);
-        for i in 0..9 {
-            let z = (o[i] - s.truth[i]) / ours.std_intrinsics[i];
-            eprintln!(
-                "{set}: param {i}: ours {:.6} truth {:.6} σ {:.2e} z {z:.2}",
-                o[i], s.truth[i], ours.std_intrinsics[i]
-            );
+        for (i, ((&ours_i, &truth_i), &sigma_i)) in o.iter().zip(&s.truth).zip(&ours.std_intrinsics).enumerate() {
+            let z = (ours_i - truth_i) / sigma_i;
+            eprintln!("{set}: param {i}: ours {ours_i:.6} truth {truth_i:.6} σ {sigma_i:.2e} z {z:.2}");
             let bound = if set == "barrel" { 3.5 } else { 3.0 };
-            assert!(z.abs() < bound, "{set}: parameter {i} = {} is {z:.1}σ from the truth {}", o[i], s.truth[i]);
+            assert!(z.abs() < bound, "{set}: parameter {i} = {ours_i} is {z:.1}σ from the truth {truth_i}");
         }
         assert_issue_agreement(set, &ours, &s.fx["opencv_calibration_detected"]);
     }
@@ -206,9 +203,9 @@ fn noisy_exact_corners_recover_table2_camera() {
         .collect();
     let ours = calibrate(&views, &obj, s.size, &CalibrationOptions::default()).expect("calibrates");
     let o = intrinsics(&ours);
-    for i in 0..9 {
-        let z = (o[i] - s.truth[i]) / ours.std_intrinsics[i];
-        assert!(z.abs() < 3.0, "parameter {i} = {} is {z:.1}σ from the truth {}", o[i], s.truth[i]);
+    for (i, ((&ours_i, &truth_i), &sigma_i)) in o.iter().zip(&s.truth).zip(&ours.std_intrinsics).enumerate() {
+        let z = (ours_i - truth_i) / sigma_i;
+        assert!(z.abs() < 3.0, "parameter {i} = {ours_i} is {z:.1}σ from the truth {truth_i}");
     }
     let n = (views.len() * obj.len()) as f64;
     let p = 9.0 + 6.0 * views.len() as f64;

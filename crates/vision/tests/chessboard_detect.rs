@@ -67,10 +67,13 @@ fn partly_visible_boards_are_rejected_full_ones_match_opencv() {
     }
 }
 
+/// One synthetic view: the image, its true corners, and OpenCV's detection (`None`: OpenCV found no board).
+type SyntheticView = (GrayImage, Vec<[f64; 2]>, Option<Vec<[f64; 2]>>);
+
 struct Synthetic {
     cols: usize,
     rows: usize,
-    views: Vec<(GrayImage, Vec<[f64; 2]>, Option<Vec<[f64; 2]>>)>,
+    views: Vec<SyntheticView>,
 }
 
 fn synthetic(set: &str) -> Synthetic {
