@@ -6,9 +6,11 @@ Reads the dataset written by make_dataset.py (index.json with exact corners), ru
                  elapsed_ms is measured inside the process on the decoded image: detection only);
   - OpenCV 5.x: cv2.aruco.ArucoDetector.detectMarkers with cv2.setNumThreads(1), CORNER_REFINE_NONE
                  (default) and CORNER_REFINE_SUBPIX; timed with perf_counter around detectMarkers only,
-on every frame. Time is reported twice: wall time per frame (fastest of the rounds) and thread CPU
-time (OpenCV per frame with time.thread_time_ns; touchdown as a per-frame mean from the process CPU
-time of `--repeat 6` minus `--repeat 1`), the latter being the fair measure on a loaded machine.
+on every frame. Both get the same timing protocol per frame: one warm-up call, then --cpu-repeat
+timed calls; the frame's thread CPU time is the median of those calls (OpenCV: time.thread_time_ns
+around each detectMarkers; touchdown: `touchdown detect --repeat N --timing`, the thread CPU time of
+each detection from /proc/thread-self/schedstat), its wall time the fastest; over the alternating
+rounds each frame keeps its lowest figures. CPU time is the fair measure on a loaded machine.
 Then it writes the "## ArUco detection" section of bench/RESULTS.md (other sections are
 kept) and the raw figures to bench/aruco/results.json.
 
@@ -24,7 +26,6 @@ import json
 import os
 import platform
 import re
-import resource
 import subprocess
 import sys
 import time
@@ -37,7 +38,7 @@ from common import BUCKETS, DICTS, H, W  # noqa: E402
 
 
 
-def run_opencv(frames, data, refine):
+def run_opencv(frames, data, refine, cpu_repeat):
     cv2.setNumThreads(1)
     out = {}
     dets = {}
@@ -49,51 +50,39 @@ def run_opencv(frames, data, refine):
         img = cv2.imread(os.path.join(data, fr["file"]), cv2.IMREAD_GRAYSCALE)
         det = dets[fr["dict"]]
         det.detectMarkers(img)  # warm-up of this frame's allocations, as touchdown's detector reuses buffers
-        c0 = time.thread_time_ns()
-        t0 = time.perf_counter()
-        corners, ids, _ = det.detectMarkers(img)
-        dt = (time.perf_counter() - t0) * 1e3
-        cpu = (time.thread_time_ns() - c0) * 1e-6
+        walls, cpus = [], []
+        for _ in range(cpu_repeat):
+            c0 = time.thread_time_ns()
+            t0 = time.perf_counter()
+            corners, ids, _ = det.detectMarkers(img)
+            walls.append((time.perf_counter() - t0) * 1e3)
+            cpus.append((time.thread_time_ns() - c0) * 1e-6)
         ms = [] if ids is None else [{"id": int(i), "corners": c[0].astype(float).tolist()} for c, i in zip(corners, ids.ravel())]
-        out[fr["file"]] = {"markers": ms, "elapsed_ms": dt, "cpu_ms": cpu}
+        out[fr["file"]] = {"markers": ms, "elapsed_ms": min(walls), "cpu_ms": float(np.median(cpus))}
     return out
 
 
-def children_cpu_s():
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
-
-
-def run_touchdown(frames, data, exe, refine, cpu_repeat=6):
-    """Detections and wall time per frame; CPU time per frame kind from the process CPU time of a
-    run with --repeat cpu_repeat minus a run with --repeat 1 (the difference is cpu_repeat − 1
-    detections of every frame: decoding, start-up and output cancel), i.e. a mean per frame."""
+def run_touchdown(frames, data, exe, refine, cpu_repeat):
+    """Detections, wall time (fastest run) and thread CPU time (median of the timed runs) per frame
+    from `touchdown detect --json --repeat 1+cpu_repeat --timing`: the first detection of each frame
+    is the warm-up, as OpenCV's."""
     out = {}
-    cpu_by_kind = {}
     groups = collections.defaultdict(list)
     for fr in frames:
         groups[(fr["kind"], fr["dict"])].append(fr["file"])
     for (kind, d), files in groups.items():
         paths = [os.path.join(data, f) for f in files]
         for chunk in range(0, len(paths), 200):
-            cpu = []
-            for rep in (1, cpu_repeat):
-                c0 = children_cpu_s()
-                res = subprocess.run([exe, "detect", "--json", "--dict", d, "--refine", refine, "--repeat", str(rep)]
-                                     + paths[chunk:chunk + 200], capture_output=True, text=True)
-                cpu.append(children_cpu_s() - c0)
-                if res.returncode != 0:
-                    sys.exit(f"touchdown failed: {res.stderr}")
-                for line in res.stdout.splitlines():
-                    rec = json.loads(line)
-                    f = os.path.basename(rec["image"])
-                    prev = out.get(f, {}).get("elapsed_ms", float("inf"))
-                    out[f] = {"markers": rec["markers"], "elapsed_ms": min(prev, rec["elapsed_ms"])}
-            tot, n = cpu_by_kind.get(kind, (0.0, 0))
-            cpu_by_kind[kind] = (tot + (cpu[1] - cpu[0]) / (cpu_repeat - 1) * 1e3, n + len(paths[chunk:chunk + 200]))
-    for fr in frames:
-        tot, n = cpu_by_kind[fr["kind"]]
-        out[fr["file"]]["cpu_mean_ms"] = tot / n
+            res = subprocess.run([exe, "detect", "--json", "--dict", d, "--refine", refine, "--repeat",
+                                  str(1 + cpu_repeat), "--timing"] + paths[chunk:chunk + 200],
+                                 capture_output=True, text=True)
+            if res.returncode != 0:
+                sys.exit(f"touchdown failed: {res.stderr}")
+            for line in res.stdout.splitlines():
+                rec = json.loads(line)
+                f = os.path.basename(rec["image"])
+                out[f] = {"markers": rec["markers"], "elapsed_ms": rec["elapsed_ms"],
+                          "cpu_ms": float(np.median(rec["thread_cpu_ms"][1:]))}
     return out
 
 
@@ -112,14 +101,10 @@ def evaluate(frames, res):
     err_bucket = collections.defaultdict(list)
     times = collections.defaultdict(list)
     cpus = collections.defaultdict(list)
-    cpu_mean = {}
     for fr in frames:
         r = res[fr["file"]]
         times[fr["kind"]].append(r["elapsed_ms"])
-        if "cpu_ms" in r:
-            cpus[fr["kind"]].append(r["cpu_ms"])
-        if "cpu_mean_ms" in r:
-            cpu_mean[fr["kind"]] = r["cpu_mean_ms"]
+        cpus[fr["kind"]].append(r["cpu_ms"])
         used = set()
         for m in fr["markers"]:
             b = bucket_of(m["side_px"])
@@ -151,9 +136,10 @@ def evaluate(frames, res):
         "err": {k: (q(v, 50), q(v, 95), len(v)) for k, v in [("all", err_all), ("unblurred", err_sharp), ("blurred", err_blur)]},
         "err_bucket": {b: (q(v, 50), q(v, 95)) for b, v in err_bucket.items()},
         "time": {k: (q(v, 50), q(v, 95), len(v)) for k, v in times.items()},
-        # thread CPU time: mean per frame (both), median (OpenCV only, measured per frame)
-        "cpu_mean": {k: (float(np.mean(v)) if len(v) else cpu_mean[k]) for k, v in (cpus or {k: [] for k in cpu_mean}).items()},
+        # thread CPU time per frame (each frame's median over its timed calls): mean, median, p95
+        "cpu_mean": {k: float(np.mean(v)) for k, v in cpus.items()},
         "cpu_median": {k: q(v, 50) for k, v in cpus.items()},
+        "cpu_p95": {k: q(v, 95) for k, v in cpus.items()},
     }
 
 
@@ -180,16 +166,17 @@ def main():
     ap.add_argument("--results", default="bench/RESULTS.md")
     ap.add_argument("--json-out", default="bench/aruco/results.json")
     ap.add_argument("--rounds", type=int, default=2, help="alternating timing rounds; per-frame minimum is kept")
+    ap.add_argument("--cpu-repeat", type=int, default=3, help="timed calls per frame after the warm-up (median kept)")
     ap.add_argument("--only", default="", help="comma-separated substrings of detector names to run (development runs; "
                     "with it nothing is written unless --results/--json-out are given explicitly)")
     args = ap.parse_args()
     idx = json.load(open(os.path.join(args.data, "index.json")))
     frames = idx["frames"]
     makers = {
-        "touchdown (edge refinement)": lambda: run_touchdown(frames, args.data, args.touchdown, "subpix"),
-        "touchdown (no refinement)": lambda: run_touchdown(frames, args.data, args.touchdown, "none"),
-        "OpenCV default (NONE)": lambda: run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_NONE),
-        "OpenCV SUBPIX": lambda: run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_SUBPIX),
+        "touchdown (edge refinement)": lambda: run_touchdown(frames, args.data, args.touchdown, "subpix", args.cpu_repeat),
+        "touchdown (no refinement)": lambda: run_touchdown(frames, args.data, args.touchdown, "none", args.cpu_repeat),
+        "OpenCV default (NONE)": lambda: run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_NONE, args.cpu_repeat),
+        "OpenCV SUBPIX": lambda: run_opencv(frames, args.data, cv2.aruco.CORNER_REFINE_SUBPIX, args.cpu_repeat),
     }
     if args.only:
         keep = [k for k in makers if any(s.strip() and s.strip() in k for s in args.only.split(","))]
@@ -205,13 +192,12 @@ def main():
             else:
                 for f, v in r.items():
                     runs[k][f]["elapsed_ms"] = min(runs[k][f]["elapsed_ms"], v["elapsed_ms"])
-                    for c in ("cpu_ms", "cpu_mean_ms"):
-                        if c in v:
-                            runs[k][f][c] = min(runs[k][f][c], v[c])
+                    runs[k][f]["cpu_ms"] = min(runs[k][f]["cpu_ms"], v["cpu_ms"])
     evs = {k: evaluate(frames, v) for k, v in runs.items()}
     if args.only:
         for k, ev in evs.items():
-            print(k, json.dumps({x: ev[x] for x in ("recall", "recall_all", "fp_scene", "fp_empty", "err", "time", "cpu_mean")}))
+            print(k, json.dumps({x: ev[x] for x in ("recall", "recall_all", "fp_scene", "fp_empty", "err", "time", "cpu_mean",
+                                                     "cpu_median")}))
         return
     n_scene = sum(f["kind"] == "scene" for f in frames)
     n_empty = sum(f["kind"] == "empty" for f in frames)
@@ -248,22 +234,25 @@ def main():
             (lambda v: f"{v[0]:.3f} / {v[1]:.3f}" if v else "–")(ev["err_bucket"].get(f"{lo}-{hi}")) for lo, hi in BUCKETS) + " |")
     lines += ["", "### CPU time per frame (ms, thread CPU time: what the detector costs, whatever the load)", "",
               "Wall time on a shared, loaded machine penalises the longer calls (a 7 ms call is preempted far more "
-              "often than a 2 ms one), so the ratio below is taken on CPU time. OpenCV: `time.thread_time_ns()` "
-              "around each `detectMarkers`; touchdown: the CPU time of `touchdown detect --repeat 6` minus "
-              "`--repeat 1` over the same files, divided by 5 detections per frame (a mean: the per-frame "
-              "median is not observable that way).", "",
-              "| detector | scenes mean | marker-free mean | clean mean | scenes median | marker-free median | clean median |",
+              f"often than a 2 ms one), so the ratio below is taken on CPU time. Each frame: a warm-up call, then "
+              f"{args.cpu_repeat} timed calls, the frame's figure is their median (lowest over the rounds). OpenCV: "
+              "`time.thread_time_ns()` around each `detectMarkers`; touchdown: `touchdown detect --repeat "
+              f"{1 + args.cpu_repeat} --timing`, the thread CPU time of each detection (/proc/thread-self/schedstat "
+              "after a yield, ≈ 1–2 µs of the clock's own cost included, as Python's calls are in OpenCV's).", "",
+              "| detector | scenes median / p95 | marker-free median / p95 | clean median / p95 | scenes mean | marker-free mean | clean mean |",
               "|---|---|---|---|---|---|---|"]
     for k, ev in evs.items():
-        cm, cd = ev["cpu_mean"], ev["cpu_median"]
+        cm, cd, cp = ev["cpu_mean"], ev["cpu_median"], ev["cpu_p95"]
         g = lambda d, kind: f"{d[kind]:.3f}" if kind in d else "–"
-        lines.append(f"| {k} | {g(cm, 'scene')} | {g(cm, 'empty')} | {g(cm, 'clean')} | {g(cd, 'scene')} | {g(cd, 'empty')} | {g(cd, 'clean')} |")
-    ours, cvt = evs["touchdown (edge refinement)"]["cpu_mean"], evs["OpenCV default (NONE)"]["cpu_mean"]
-    ow, cw = evs["touchdown (edge refinement)"]["time"], evs["OpenCV default (NONE)"]["time"]
-    lines += ["", "CPU-time ratio touchdown (edge refinement) / OpenCV default (means): " + ", ".join(
-        f"{kind} {ours[kind] / cvt[kind]:.2f}×" for kind in ("scene", "empty", "clean") if kind in ours) +
-        ". Wall-time ratio (medians, load-biased): " + ", ".join(
-        f"{kind} {ow[kind][0] / cw[kind][0]:.2f}×" for kind in ("scene", "empty", "clean") if kind in ow) + ".", ""]
+        lines.append(f"| {k} | {g(cd, 'scene')} / {g(cp, 'scene')} | {g(cd, 'empty')} / {g(cp, 'empty')} | "
+                     f"{g(cd, 'clean')} / {g(cp, 'clean')} | {g(cm, 'scene')} | {g(cm, 'empty')} | {g(cm, 'clean')} |")
+    ours, cvt = evs["touchdown (edge refinement)"], evs["OpenCV default (NONE)"]
+    ratio = lambda key: ", ".join(f"{kind} {ours[key][kind] / cvt[key][kind]:.3f}×" for kind in ("scene", "empty", "clean")
+                                  if kind in ours[key])
+    lines += ["", "CPU-time ratio touchdown (edge refinement) / OpenCV default, per-frame medians: " + ratio("cpu_median") +
+              "; means: " + ratio("cpu_mean") + ". Wall-time ratio (medians, load-biased): " + ", ".join(
+        f"{kind} {ours['time'][kind][0] / cvt['time'][kind][0]:.2f}×" for kind in ("scene", "empty", "clean")
+        if kind in ours["time"]) + ".", ""]
     text = "\n".join(lines) + "\n"
     write_results(args.results, text)
     with open(args.json_out, "w") as f:

@@ -170,6 +170,43 @@ fn every_bad_file_is_an_error_naming_it_and_good_ones_are_detected() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--timing`: one thread CPU time per `--repeat` run, as `thread_cpu_ms` in the JSON; without it
+/// the JSON line is the contract of DESIGN.md (no extra key), and the detections do not depend
+/// on the option.
+#[test]
+fn timing_reports_one_thread_cpu_time_per_run_and_only_when_asked() {
+    if !std::path::Path::new("/proc/thread-self/schedstat").exists() {
+        eprintln!("SKIPPED: /proc/thread-self/schedstat not found (--timing is Linux-only)");
+        return;
+    }
+    let dir = tmp_dir("timing");
+    let frame = marker_frame();
+    let luma =
+        image::GrayImage::from_raw(frame.width() as u32, frame.height() as u32, frame.data().to_vec()).expect("luma");
+    let path = write(&dir, "marker.png", &encode(image::DynamicImage::ImageLuma8(luma), image::ImageFormat::Png));
+    let exe = env!("CARGO_BIN_EXE_touchdown");
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let out = Command::new(exe).args(["detect", "--json"]).args(extra).arg(&path).output().expect("run touchdown");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).expect("one json line")
+    };
+    let plain = run(&[]);
+    let timed = run(&["--repeat", "4", "--timing"]);
+    let keys =
+        |v: &serde_json::Value| -> Vec<String> { v.as_object().expect("object").keys().cloned().collect::<Vec<_>>() };
+    assert_eq!(keys(&plain), ["elapsed_ms", "height", "image", "markers", "width"], "{plain}");
+    assert_eq!(plain["markers"], timed["markers"], "the option does not change the detections");
+    let cpu = timed["thread_cpu_ms"].as_array().expect("thread_cpu_ms");
+    assert_eq!(cpu.len(), 4, "{timed}");
+    for v in cpu {
+        // a detection runs on the CPU for some microseconds at least (the clock counts ns), and a
+        // 320×240 frame takes well under a second of CPU even in a debug build
+        let ms = v.as_f64().expect("number");
+        assert!(ms > 0.0 && ms < 1000.0, "{timed}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Arbitrary and mutated bytes through decode + detect: no panic, errors are errors.
 /// Deterministic (seeded); the same path as the cargo-fuzz target.
 #[test]

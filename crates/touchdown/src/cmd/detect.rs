@@ -27,7 +27,13 @@ With --json, each image gives one line:
 corners in OpenCV order (TL, TR, BR, BL) and pixel-centre convention; rvec/tvec (OpenCV's
 convention, metres) only with --camera and --marker-size; elapsed_ms = detection + pose, without
 file reading and decoding. Images that cannot be read are reported on stderr and make the exit
-status non-zero; the other images are still processed.";
+status non-zero; the other images are still processed.
+
+Benchmarking: --repeat N detects N times per image (elapsed_ms: the fastest); --timing adds
+  \"thread_cpu_ms\": [F x N]
+to each JSON line: the thread CPU time of each of the N runs (what the detection costs on a
+loaded machine, from /proc/thread-self/schedstat; Linux only), e.g.
+  touchdown detect --json --repeat 5 --timing frames/*.png";
 
 /// Corner refinement choice on the command line.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -67,6 +73,11 @@ pub struct Args {
     /// CPU time grows by N detections per image). Results are identical every time.
     #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub repeat: u32,
+    /// Also report each run's thread CPU time (`thread_cpu_ms`, one per --repeat) in the JSON
+    /// and text output: the span of elapsed_ms, measured as CPU time of the calling thread in
+    /// nanoseconds (Linux's /proc/thread-self/schedstat; an error elsewhere).
+    #[arg(long)]
+    pub timing: bool,
     /// Images to process (PNG or JPEG; any bit depth, converted to grey as OpenCV does).
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
@@ -103,6 +114,50 @@ pub struct ImageJson {
     pub markers: Vec<MarkerJson>,
     /// Detection + pose time (ms), decoding excluded.
     pub elapsed_ms: f64,
+    /// With `--timing`: the thread CPU time (ms) of each detection + pose run, in run order.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thread_cpu_ms: Option<Vec<f64>>,
+}
+
+/// CPU time of the calling thread, read from Linux's `/proc/thread-self/schedstat` (its first
+/// field is the time the thread has run, in ns). The kernel brings that sum up to date when the
+/// thread is descheduled, so each reading first yields the CPU (`sched_yield`): the value read
+/// then covers everything the thread ran until the yield. Std-only: no `clock_gettime` binding is
+/// needed. A reading costs the yield and one `pread` (≈ 1–2 µs, of which the part between the two
+/// readings' update points is charged to the interval, as Python's `time.thread_time_ns()` calls
+/// are charged to OpenCV's in bench/aruco).
+struct ThreadCpuClock {
+    file: std::fs::File,
+    thread: std::thread::ThreadId,
+}
+
+impl ThreadCpuClock {
+    const PATH: &'static str = "/proc/thread-self/schedstat";
+
+    /// Opens the calling thread's schedstat file (readings must come from this thread).
+    fn open() -> Result<Self> {
+        let file = std::fs::File::open(Self::PATH)
+            .with_context(|| format!("--timing needs {} (Linux with schedstat)", Self::PATH))?;
+        let clock = Self { file, thread: std::thread::current().id() };
+        clock.now_ns()?;
+        Ok(clock)
+    }
+
+    /// The thread's CPU time so far (ns).
+    fn now_ns(&self) -> Result<u64> {
+        use std::os::unix::fs::FileExt;
+        if std::thread::current().id() != self.thread {
+            bail!("the thread CPU clock was read from another thread");
+        }
+        std::thread::yield_now();
+        let mut buf = [0u8; 96];
+        let n = self.file.read_at(&mut buf, 0).with_context(|| format!("cannot read {}", Self::PATH))?;
+        let text = std::str::from_utf8(&buf[..n]).unwrap_or("");
+        text.split_ascii_whitespace()
+            .next()
+            .and_then(|f| f.parse().ok())
+            .with_context(|| format!("{} does not start with a run time in ns: {text:?}", Self::PATH))
+    }
 }
 
 /// The camera and marker side for `--camera`/`--marker-size`.
@@ -132,15 +187,23 @@ fn process(
     path: &Path,
     img: &touchdown_core::image::GrayImage,
     repeat: u32,
+    clock: Option<&ThreadCpuClock>,
 ) -> Result<(ImageJson, Vec<DetectedMarker>)> {
     let mut best: Option<(ImageJson, Vec<DetectedMarker>)> = None;
+    let mut cpu_ms = clock.map(|_| Vec::with_capacity(repeat as usize));
     for _ in 0..repeat.max(1) {
+        let c0 = clock.map(ThreadCpuClock::now_ns).transpose()?;
         let run = process_once(det, pose, path, img)?;
+        if let (Some(c), Some(c0), Some(v)) = (clock, c0, cpu_ms.as_mut()) {
+            v.push(c.now_ns()?.saturating_sub(c0) as f64 / 1e6);
+        }
         if best.as_ref().is_none_or(|b| run.0.elapsed_ms < b.0.elapsed_ms) {
             best = Some(run);
         }
     }
-    best.context("no detection run")
+    let (mut rec, found) = best.context("no detection run")?;
+    rec.thread_cpu_ms = cpu_ms;
+    Ok((rec, found))
 }
 
 fn process_once(
@@ -180,7 +243,14 @@ fn process_once(
     }
     let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
     Ok((
-        ImageJson { image: path.display().to_string(), width: img.width(), height: img.height(), markers, elapsed_ms },
+        ImageJson {
+            image: path.display().to_string(),
+            width: img.width(),
+            height: img.height(),
+            markers,
+            elapsed_ms,
+            thread_cpu_ms: None,
+        },
         found,
     ))
 }
@@ -255,13 +325,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if args.images.len() < 20 {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
+    let clock = if args.timing { Some(ThreadCpuClock::open()?) } else { None };
     let mut failures = 0usize;
     let stdout = std::io::stdout();
     for path in &args.images {
         bar.inc(1);
         let result = (|| -> Result<()> {
             let img = crate::io::load_gray(path)?;
-            let (rec, _) = process(&mut det, pose.as_ref(), path, &img, args.repeat)?;
+            let (rec, _) = process(&mut det, pose.as_ref(), path, &img, args.repeat, clock.as_ref())?;
             use std::io::Write;
             let mut out = stdout.lock();
             if args.json {
@@ -276,6 +347,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
                     rec.markers.len(),
                     rec.elapsed_ms
                 )?;
+                if let Some(t) = &rec.thread_cpu_ms {
+                    let ts: Vec<String> = t.iter().map(|v| format!("{v:.3}")).collect();
+                    writeln!(out, "  thread CPU ms per run: {}", ts.join(" "))?;
+                }
                 for m in &rec.markers {
                     let cs: Vec<String> = m.corners.iter().map(|p| format!("({:.2}, {:.2})", p[0], p[1])).collect();
                     writeln!(out, "  id {:>4}  corners {}", m.id, cs.join(" "))?;
