@@ -31,7 +31,7 @@ use touchdown_core::rng::Rng;
 use touchdown_core::seams::{Autopilot, AutopilotError, FrameSource, FrameSourceError};
 
 use crate::camera::SimCamera;
-use crate::render::{RenderError, Renderer, ned_from_camera};
+use crate::render::{RenderError, RenderOptions, Renderer, TileCache, ned_from_camera};
 use crate::scene::Scene;
 use crate::vehicle::{SimVehicle, TrueState};
 
@@ -77,11 +77,32 @@ fn ned_from_body(s: &TrueState) -> Pose<Ned, Body> {
 }
 
 impl SimWorld {
-    /// A world of `vehicle` over `scene`, seen by `camera`; `seed` drives the render noise.
+    /// A world of `vehicle` over `scene`, seen by `camera`; `seed` drives the render noise. The
+    /// renderer has a texture tile cache of its own ([`Renderer::new`]).
     pub fn new(scene: &Scene, camera: SimCamera, vehicle: SimVehicle, seed: u64) -> Result<Self, WorldError> {
         let renderer = Renderer::new(scene, &camera)?;
+        Ok(Self::with_renderer(renderer, camera, vehicle, seed))
+    }
+
+    /// [`SimWorld::new`] whose renderer keeps its baked texture tiles in `cache`, shared with
+    /// every other renderer and world given the same cache, on any thread
+    /// ([`Renderer::with_tile_cache`]): a world over a ground whose tiles another world baked
+    /// starts with them baked. Frames, and so flights, are the same as with [`SimWorld::new`],
+    /// bit for bit (a tile is a pure function of the texture; [`TileCache`]).
+    pub fn with_tile_cache(
+        scene: &Scene,
+        camera: SimCamera,
+        vehicle: SimVehicle,
+        seed: u64,
+        cache: &TileCache,
+    ) -> Result<Self, WorldError> {
+        let renderer = Renderer::with_tile_cache(scene, &camera, RenderOptions::default(), cache)?;
+        Ok(Self::with_renderer(renderer, camera, vehicle, seed))
+    }
+
+    fn with_renderer(renderer: Renderer, camera: SimCamera, vehicle: SimVehicle, seed: u64) -> Self {
         let next_exposure_s = vehicle.time_s();
-        Ok(Self {
+        Self {
             vehicle,
             renderer,
             camera,
@@ -90,7 +111,7 @@ impl SimWorld {
             next_exposure_s,
             render_images: true,
             frames_rendered: 0,
-        })
+        }
     }
 
     /// The vehicle (truth, contact time, flight stack).

@@ -33,6 +33,7 @@ use touchdown_landing::metrics::{TrajectorySample, landing_metrics, t_land_index
 use touchdown_landing::mission::{Controller, FrameReport, MarkerFront, Mission, MissionOutcome, ViewPrior};
 use touchdown_landing::strategy::{Command, Descent, Strategy};
 use touchdown_sim::camera::SimCamera;
+use touchdown_sim::render::TileCache;
 use touchdown_sim::scene::Scene;
 use touchdown_sim::vehicle::SimVehicle;
 use touchdown_sim::world::SimWorld;
@@ -321,13 +322,30 @@ pub fn fly(
     opts: &FlightOptions,
     progress: &mut dyn FnMut(f64, f64, usize),
 ) -> Result<FlightResult> {
+    fly_with_tiles(cfg, opts, None, progress)
+}
+
+/// [`fly`] whose renderer keeps its baked ground texture tiles in `tiles` (`None`: a cache of
+/// its own), shared with the other flights given the same cache ([`SimWorld::with_tile_cache`]):
+/// flights over the same ground (the same scene seed) bake each tile once between them. The
+/// flight is [`fly`]'s, bit for bit.
+pub fn fly_with_tiles(
+    cfg: &SimLandConfig,
+    opts: &FlightOptions,
+    tiles: Option<&TileCache>,
+    progress: &mut dyn FnMut(f64, f64, usize),
+) -> Result<FlightResult> {
     let seed = opts.seed;
     let scene = Scene::new(&cfg.scene, seed).context("scene")?;
     let camera = SimCamera::new(&cfg.camera).context("camera")?;
     let believed = SimCamera::new(&cfg.believed_camera()).context("landing.believed_intrinsics")?;
     let vehicle = SimVehicle::new(cfg.vehicle.clone(), seed).context("vehicle")?;
     let home = vehicle.local_ned().reference();
-    let mut world = SimWorld::new(&scene, camera, vehicle, seed).context("world")?;
+    let mut world = match tiles {
+        Some(cache) => SimWorld::with_tile_cache(&scene, camera, vehicle, seed, cache),
+        None => SimWorld::new(&scene, camera, vehicle, seed),
+    }
+    .context("world")?;
     let start = Vector3::from(cfg.landing.start_ned_m);
     // 1.5 m of the TRUE position: the autopilot holds its estimated position, which is off by the
     // navigation error (GPS random walk: decimetres, up to a metre; 0.3 m failed for some seeds);

@@ -70,6 +70,34 @@ pub fn par_runs<T: Sync, R: Send>(
     out
 }
 
+/// [`par_runs`] that starts the runs in descending order of `cost` (a stable sort: equal costs in
+/// item order), each as soon as a thread is free, so that the long runs do not come last and
+/// leave a core idle at the end of the stage. Results come back in item order, and on failure
+/// the error of the first failing item in item order is returned: neither depends on
+/// scheduling.
+pub fn par_runs_longest_first<T: Sync, R: Send, K: Ord>(
+    items: &[T],
+    bar: &ProgressBar,
+    cost: impl Fn(&T) -> K,
+    f: impl Fn(usize, &T) -> Result<R> + Sync,
+) -> Result<Vec<R>> {
+    let mut order: Vec<usize> = (0..items.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(cost(&items[i])));
+    // par_bridge hands the items out one at a time, in this order, to whichever thread is free
+    let mut done: Vec<(usize, Result<R>)> = order
+        .into_iter()
+        .par_bridge()
+        .map(|i| {
+            let r = f(i, &items[i]);
+            bar.inc(1);
+            (i, r)
+        })
+        .collect();
+    bar.finish_and_clear();
+    done.sort_unstable_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, r)| r).collect()
+}
+
 /// `DIR/summary.json` of any experiment: the parts that ran, in the paper's order.
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]
 pub struct Summary {
@@ -94,4 +122,54 @@ impl Summary {
 /// A statistic that is not finite (an empty group) becomes JSON `null`.
 pub(crate) fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Results in item order and the first failing item's error, whatever the start order and
+    /// the thread count; every item runs once, the costliest first.
+    #[test]
+    fn longest_first_keeps_item_order() {
+        let items: Vec<u64> = (0..40).map(|i| (i * 7919) % 23).collect();
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let started = std::sync::Mutex::new(Vec::new());
+            let out = pool
+                .install(|| {
+                    par_runs_longest_first(
+                        &items,
+                        &ProgressBar::hidden(),
+                        |&c| c,
+                        |i, &c| {
+                            started.lock().unwrap().push(c);
+                            Ok((i, c * 10))
+                        },
+                    )
+                })
+                .unwrap();
+            let expect: Vec<(usize, u64)> = items.iter().enumerate().map(|(i, &c)| (i, c * 10)).collect();
+            assert_eq!(out, expect, "{threads} threads");
+            let started = started.into_inner().unwrap();
+            assert_eq!(started.len(), items.len());
+            if threads == 1 {
+                // one thread takes them in the schedule's order
+                assert!(started.windows(2).all(|w| w[0] >= w[1]), "{started:?}");
+            }
+            let err = pool
+                .install(|| {
+                    par_runs_longest_first(
+                        &items,
+                        &ProgressBar::hidden(),
+                        |&c| c,
+                        |i, _| {
+                            if i % 5 == 3 { anyhow::bail!("item {i}") } else { Ok(i) }
+                        },
+                    )
+                })
+                .unwrap_err();
+            assert_eq!(err.to_string(), "item 3", "{threads} threads");
+        }
+    }
 }
