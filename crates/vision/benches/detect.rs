@@ -2,6 +2,9 @@
 //! a clean single-marker frame and a cluttered, noisy one). The side-by-side comparison with
 //! OpenCV on a 720-frame dataset is bench/aruco/run_bench.py.
 
+// helpers outside #[test] functions: a failed expectation is the test (or bench) failing
+#![allow(clippy::expect_used)]
+
 #[path = "../tests/detect_support/mod.rs"]
 mod detect_support;
 

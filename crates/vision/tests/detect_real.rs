@@ -93,8 +93,8 @@ fn same_ids_and_corners_as_opencv_on_real_photos() {
             let id = m["id"].as_u64().expect("id") as u32;
             let c = corners(&m["corners"]);
             let ours = found.iter().find(|f| f.id == id).expect("found above");
-            for k in 0..4 {
-                let e = (ours.corners_px[k][0] - c[k][0]).hypot(ours.corners_px[k][1] - c[k][1]);
+            for (o, t) in ours.corners_px.iter().zip(&c) {
+                let e = (o[0] - t[0]).hypot(o[1] - t[1]);
                 worst = worst.max(e);
                 // OpenCV's SUBPIX corners are themselves off by ≈0.2–0.4 px on real edges (its
                 // error on exact synthetic truth); 0.5 px is the agreement criterion.
@@ -203,9 +203,9 @@ fn no_systematic_offset_from_opencv_subpix() {
             let theirs = corners(&m["corners"]);
             let Some(ours) = found.iter().find(|f| f.id == id) else { continue };
             let centre = [0, 1].map(|a| theirs.iter().map(|c| c[a]).sum::<f64>() / 4.0);
-            for k in 0..4 {
-                let d = [ours.corners_px[k][0] - theirs[k][0], ours.corners_px[k][1] - theirs[k][1]];
-                let (ox, oy) = (theirs[k][0] - centre[0], theirs[k][1] - centre[1]);
+            for (o, t) in ours.corners_px.iter().zip(&theirs) {
+                let d = [o[0] - t[0], o[1] - t[1]];
+                let (ox, oy) = (t[0] - centre[0], t[1] - centre[1]);
                 let norm = ox.hypot(oy);
                 let rows = [Vector3::new(1.0, 0.0, ox / norm), Vector3::new(0.0, 1.0, oy / norm)];
                 for (r, v) in rows.iter().zip(d) {

@@ -2,6 +2,9 @@
 //! generateImageMarker), warped by known homographies with supersampling, so the true corners
 //! are exact. Tolerances are stated with their reason at each assertion.
 
+// helpers outside #[test] functions: a failed expectation is the test (or bench) failing
+#![allow(clippy::expect_used)]
+
 mod detect_support;
 
 use detect_support::*;

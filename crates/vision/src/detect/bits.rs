@@ -34,6 +34,11 @@ pub fn otsu(hist: &[u32; 256]) -> u8 {
     let (mut w0, mut sum0) = (0.0f64, 0.0f64);
     let (mut best, mut best_t) = (-1.0f64, 0u8);
     for (t, &count) in hist.iter().enumerate() {
+        // an empty bin leaves both classes as they were at t − 1: the same between-class
+        // variance, which cannot be strictly greater than the best (exact skip)
+        if count == 0 {
+            continue;
+        }
         w0 += count as f64;
         sum0 += t as f64 * count as f64;
         let w1 = total as f64 - w0;
@@ -71,17 +76,29 @@ pub fn extract_cells(
     let unit = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
     let Some(h) = Homography::from_pairs(&unit, corners) else { return false };
     samples.clear();
-    samples.reserve(s * s);
+    samples.resize(s * s, 0);
     let inv = 1.0 / s as f64;
-    for y in 0..s {
-        let v = (y as f64 + 0.5) * inv;
-        for x in 0..s {
-            let u = (x as f64 + 0.5) * inv;
-            let Some([px, py]) = h.apply([u, v]) else { return false };
+    let m = &h.0;
+    // `h.apply([u, v])` with the products of v taken once per row (the same operations in the
+    // same order, so the same values); the sample centres x + ½ counted in f64 (exact)
+    let mut yc = 0.5f64;
+    for row in samples.chunks_exact_mut(s) {
+        let v = yc * inv;
+        let (xv, yv, wv) = (m[(0, 1)] * v, m[(1, 1)] * v, m[(2, 1)] * v);
+        let mut xc = 0.5f64;
+        for out in row.iter_mut() {
+            let u = xc * inv;
+            xc += 1.0;
+            let w = m[(2, 0)] * u + wv + m[(2, 2)];
+            if w.abs() < 1e-12 {
+                return false;
+            }
+            let (px, py) = ((m[(0, 0)] * u + xv + m[(0, 2)]) / w, (m[(1, 0)] * u + yv + m[(1, 2)]) / w);
             let Some(val) = bilinear(img, px, py) else { return false };
             // bilinear values lie in [0, 255]: adding ½ and truncating rounds half up without libm
-            samples.push((val + 0.5).clamp(0.0, 255.0) as u8);
+            *out = (val + 0.5).clamp(0.0, 255.0) as u8;
         }
+        yc += 1.0;
     }
     cells.clear();
     cells.resize(n * n, 0);
@@ -178,6 +195,39 @@ pub fn inner_code(cells: &[u8], marker_size: usize, border_bits: usize) -> u64 {
 mod tests {
     use super::*;
 
+    /// Skipping empty bins gives the threshold of the plain scan over every bin.
+    #[test]
+    fn otsu_equals_the_scan_over_every_bin() {
+        let plain = |hist: &[u32; 256]| -> u8 {
+            let total: f64 = hist.iter().map(|&h| h as f64).sum();
+            let sum_all: f64 = hist.iter().enumerate().map(|(i, &h)| i as f64 * h as f64).sum();
+            let (mut w0, mut sum0, mut best, mut best_t) = (0.0f64, 0.0f64, -1.0f64, 0u8);
+            for (t, &count) in hist.iter().enumerate() {
+                w0 += count as f64;
+                sum0 += t as f64 * count as f64;
+                let w1 = total - w0;
+                if w0 == 0.0 || w1 == 0.0 {
+                    continue;
+                }
+                let (m0, m1) = (sum0 / w0, (sum_all - sum0) / w1);
+                let between = w0 * w1 * (m0 - m1) * (m0 - m1);
+                if between > best {
+                    best = between;
+                    best_t = t as u8;
+                }
+            }
+            best_t
+        };
+        let mut rng = touchdown_core::rng::Rng::new(9);
+        for trial in 0..2000u32 {
+            let mut h = [0u32; 256];
+            for _ in 0..1 + rng.below(12) {
+                h[rng.below(256) as usize] += 1 + rng.below(if trial.is_multiple_of(2) { 5 } else { 400 }) as u32;
+            }
+            assert_eq!(otsu(&h), plain(&h), "trial {trial}");
+        }
+    }
+
     #[test]
     fn otsu_splits_two_modes() {
         let mut h = [0u32; 256];
@@ -195,7 +245,7 @@ mod tests {
         // 7×7 cells of 6 px, border black, inner checkerboard
         let (n, cell) = (7usize, 6usize);
         let mut img = GrayImage::new(n * cell + 20, n * cell + 20, 255);
-        let truth = |r: usize, c: usize| r >= 1 && c >= 1 && r < 6 && c < 6 && (r + c) % 2 == 0;
+        let truth = |r: usize, c: usize| r >= 1 && c >= 1 && r < 6 && c < 6 && (r + c).is_multiple_of(2);
         for y in 0..n * cell {
             for x in 0..n * cell {
                 let v = if truth(y / cell, x / cell) { 255 } else { 0 };

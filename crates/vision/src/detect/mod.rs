@@ -284,7 +284,8 @@ impl DetectorParams {
         if !(self.min_otsu_std_dev.is_finite() && self.min_otsu_std_dev >= 0.0) {
             return bad("min_otsu_std_dev", "must be finite and ≥ 0");
         }
-        if !(self.max_corrected_cell_margin >= 0.0) {
+        // NaN is invalid, +∞ is "accept every correction"
+        if self.max_corrected_cell_margin.is_nan() || self.max_corrected_cell_margin < 0.0 {
             return bad("max_corrected_cell_margin", "must be ≥ 0");
         }
         if !(0.0..=1.0).contains(&self.error_correction_rate) {
@@ -654,11 +655,11 @@ impl<'d> ArucoDetector<'d> {
             // may be too far off for the bits of a small or skewed marker; retry on refined corners
             let cell_px = cand.perimeter_px / 4.0 / grid as f64;
             // (also without corner refinement: the refined corners serve the decoding only)
-            if reason == Some(Rejection::UnknownCode) && cell_px < RETRY_MAX_CELL_PX {
-                if let Some(c) = refine::refine_corners(img, &cand.corners, cell_px, &refine_params, &mut self.edge_pts)
-                {
-                    reason = self.decode(img, &c, &bp, grid, max_border_errors, max_hamming);
-                }
+            if reason == Some(Rejection::UnknownCode)
+                && cell_px < RETRY_MAX_CELL_PX
+                && let Some(c) = refine::refine_corners(img, &cand.corners, cell_px, &refine_params, &mut self.edge_pts)
+            {
+                reason = self.decode(img, &c, &bp, grid, max_border_errors, max_hamming);
             }
             if let Some(reason) = reason {
                 self.failed.push(cand.corners);

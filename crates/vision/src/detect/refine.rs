@@ -120,10 +120,22 @@ const STEP: f64 = 0.25;
 /// Step (px) of the walk to the mid-level crossing.
 const FINE: f64 = 0.125;
 
+/// `v.ceil() as i32` without the libm call that `ceil` is on baseline x86-64 (two per profile): for
+/// v in [0, 2³¹) the truncation plus one when it is below v; other values take `ceil`.
+#[inline(always)]
+fn ceil_i32(v: f64) -> i32 {
+    if (0.0..2_147_483_647.0).contains(&v) {
+        let t = v as i32;
+        t + i32::from((t as f64) < v)
+    } else {
+        v.ceil() as i32
+    }
+}
+
 /// Sub-pixel position of the edge along `q + s·n` (n points from dark to light), searched in
 /// [−range, range]; `a` is the distance at which the two plateau levels are read.
 fn edge_offset(img: &GrayImage, q: [f64; 2], n: [f64; 2], range: f64, a: f64, min_contrast: f64) -> Option<Edge> {
-    let k = (range / STEP).ceil() as i32;
+    let k = ceil_i32(range / STEP);
     // farthest sample: the search reads ±(k + 1)·STEP, the plateaus and the crossing walk at most
     // a + FINE beyond the steepest point (itself within ±k·STEP)
     let reach = (k as f64 + 1.0) * STEP + a + FINE;
@@ -161,7 +173,7 @@ fn edge_along(at: impl Fn(f64) -> Option<f64>, k: i32, a: f64, min_contrast: f64
     }
     let mid = 0.5 * (dark + light);
     // the crossing of `mid` nearest to the steepest point, walking out both ways
-    let steps = (a / FINE).ceil() as i32;
+    let steps = ceil_i32(a / FINE);
     let v0 = at(s_peak)?;
     let dir = if v0 < mid { 1.0 } else { -1.0 };
     let mut s0 = s_peak;
@@ -433,4 +445,22 @@ pub fn refine_corners_in_grid(
         }
     }
     Some(cur)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `ceil_i32` is `ceil() as i32` everywhere: integers, fractions, the range ends, non-finite.
+    #[test]
+    fn ceil_i32_equals_ceil() {
+        let mut rng = touchdown_core::rng::Rng::new(12);
+        let special =
+            [0.0, -0.0, 0.5, 1.0, 2.5 / STEP, 2.5 / FINE, 1e-300, 2_147_483_646.5, 2_147_483_647.0, 3e9, -0.5, -7.0];
+        let random =
+            (0..10_000).map(|i| if i % 2 == 0 { rng.below(1 << 20) as f64 / 64.0 } else { rng.below(100) as f64 });
+        for v in special.into_iter().chain(random).chain([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]) {
+            assert_eq!(ceil_i32(v), v.ceil() as i32, "{v}");
+        }
+    }
 }

@@ -81,6 +81,11 @@ impl Components {
         let mut prev_row = 0..0usize; // runs of the previous row
         for y in 1..ph - 1 {
             let row = &bin[y * pw..(y + 1) * pw];
+            if !any_foreground(row) {
+                // no runs: nothing to merge, and nothing for the next row to merge with
+                prev_row = 0..0;
+                continue;
+            }
             let first = self.runs.len();
             scan_row(row, y as u32, &mut self.runs);
             let cur_row = first..self.runs.len();
@@ -176,6 +181,21 @@ fn merge_rows(runs: &[Run], parent: &mut [u32], links: &mut [u32], prev: Range<u
             j = k - 1;
         }
     }
+}
+
+/// Whether any byte of `row` has its low bit set (what [`scan_row`] takes as foreground): the
+/// bytes ORed 8 at a time (the compiler folds 16 or more per instruction), so a row without
+/// foreground, most rows of a plain frame, costs a fraction of a scan.
+fn any_foreground(row: &[u8]) -> bool {
+    let mut words = row.chunks_exact(8);
+    let mut acc = 0u64;
+    for c in &mut words {
+        acc |= u64::from_le_bytes(c.try_into().unwrap_or([0; 8]));
+    }
+    for &b in words.remainder() {
+        acc |= b as u64;
+    }
+    acc & 0x0101_0101_0101_0101 != 0
 }
 
 /// Appends the foreground runs of one padded row (first and last byte are background, bytes

@@ -11,9 +11,9 @@ pub fn bilinear(img: &GrayImage, x: f64, y: f64) -> Option<f64> {
     if w == 0 || h == 0 || !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
         return None;
     }
-    // x, y ≥ 0 here, so truncation is floor (and avoids a libm call on baseline x86-64)
-    let (x0, y0) = (x as usize, y as usize);
-    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    // x, y ≥ 0 here, so truncation is floor (and avoids a libm call on baseline x86-64); see
+    // `floor_parts`
+    let ((x0, fx), (y0, fy)) = (floor_parts(x), floor_parts(y));
     let x1 = (x0 + 1).min(w - 1);
     let y1 = (y0 + 1).min(h - 1);
     let d = img.data();
@@ -21,6 +21,15 @@ pub fn bilinear(img: &GrayImage, x: f64, y: f64) -> Option<f64> {
     let top = p(x0, y0) + (p(x1, y0) - p(x0, y0)) * fx;
     let bot = p(x0, y1) + (p(x1, y1) - p(x0, y1)) * fx;
     Some(top + (bot - top) * fy)
+}
+
+/// Integer and fractional part of a coordinate `v` in [0, 2⁶³): the truncation goes through
+/// `i64`, whose conversion back to `f64` is one instruction on x86-64 (a `usize`'s is a sequence
+/// of five); the same values as truncating to `usize`.
+#[inline(always)]
+fn floor_parts(v: f64) -> (usize, f64) {
+    let i = v as i64;
+    (i as usize, v - i as f64)
 }
 
 /// Whether the segment from `a` to `b` lies in [0, w − 1] × [0, h − 1], where [`bilinear`] is
@@ -41,8 +50,7 @@ pub fn segment_inside(img: &GrayImage, a: [f64; 2], b: [f64; 2]) -> bool {
 #[inline]
 pub fn bilinear_inside(img: &GrayImage, x: f64, y: f64) -> f64 {
     let w = img.width();
-    let (x0, y0) = (x as usize, y as usize);
-    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let ((x0, fx), (y0, fy)) = (floor_parts(x), floor_parts(y));
     let d = img.data();
     // the index of the right/lower neighbour, clamped at the last column/row as in `bilinear`
     let i00 = y0 * w + x0;

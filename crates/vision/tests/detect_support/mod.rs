@@ -4,6 +4,9 @@
 //! supersampling each pixel's square (pixel-centre convention: pixel (x, y) covers
 //! [x − ½, x + ½] × [y − ½, y + ½]).
 #![allow(dead_code)]
+// test and bench helpers: a failed expectation is the test failing (clippy.toml allows it inside
+// #[test] functions only)
+#![allow(clippy::expect_used)]
 
 use touchdown_core::image::GrayImage;
 use touchdown_core::rng::Rng;
