@@ -62,8 +62,10 @@ pub fn approx_quad(pts: &[[i32; 2]], eps_px: f64) -> Option<[usize; 4]> {
         let len = (e + n - s) % n;
         let base = dist_sq(pts[s], pts[e]) as f64;
         let mut best = (0i64, 0usize);
-        for k in 1..len {
-            let i = (s + k) % n;
+        // the points after s, cyclically (an index that wraps instead of a division per point)
+        let mut i = s;
+        for _ in 1..len {
+            i = if i + 1 == n { 0 } else { i + 1 };
             let d = if base > 0.0 { cross_sq(pts[s], pts[e], pts[i]) } else { dist_sq(pts[s], pts[i]) };
             if d > best.0 {
                 best = (d, i);

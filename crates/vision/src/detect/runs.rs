@@ -272,10 +272,13 @@ pub fn follow_outer(bin: &[u8], pw: usize, start: usize, max_points: usize, poin
     let off = offsets(pw);
     let nb = |idx: usize, k: usize| (idx as isize + off[k & 7]) as usize;
     let fg = |idx: usize| bin.get(idx).is_some_and(|&v| v != 0);
-    let push = |points: &mut Vec<[i32; 2]>, idx: usize| points.push([(idx % pw) as i32 - 1, (idx / pw) as i32 - 1]);
+    // image coordinates of `cur`, from one division at the start and then the steps of the
+    // neighbour offsets (no division per point)
+    const STEP_XY: [[i32; 2]; 8] = [[1, 0], [1, -1], [0, -1], [-1, -1], [-1, 0], [-1, 1], [0, 1], [1, 1]];
+    let mut xy = [(start % pw) as i32 - 1, (start / pw) as i32 - 1];
     // clockwise from west for the first foreground neighbour
     let Some(k1) = (0..8).map(|s| (4 + 8 - s) & 7).find(|&k| fg(nb(start, k))) else {
-        push(points, start);
+        points.push(xy);
         return false;
     };
     let p1 = nb(start, k1);
@@ -285,7 +288,7 @@ pub fn follow_outer(bin: &[u8], pw: usize, start: usize, max_points: usize, poin
         if points.len() >= max_points {
             return true;
         }
-        push(points, cur);
+        points.push(xy);
         // counter-clockwise from the element after `prev_dir`
         let mut next = cur;
         let mut next_dir = 0;
@@ -302,6 +305,10 @@ pub fn follow_outer(bin: &[u8], pw: usize, start: usize, max_points: usize, poin
             return false;
         }
         prev_dir = (next_dir + 4) & 7;
+        if next != cur {
+            let d = STEP_XY[next_dir];
+            xy = [xy[0] + d[0], xy[1] + d[1]];
+        }
         cur = next;
     }
 }
