@@ -347,6 +347,22 @@ enum Shape {
     Ring { r_in: f64, r_out: f64, albedo: f32 },
 }
 
+/// A decal's bounding rectangle: `|x| ≤ half_x`, `|y| ≤ half_y` in its frame, the local point of
+/// a ground point `(n, e)` being `x = (n − c_n)·ex_n + (e − c_e)·ex_e`, `y` likewise with `ey`.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub(crate) struct DecalRect {
+    /// Centre `[n, e]` (m).
+    pub(crate) center_ne: [f64; 2],
+    /// Local x axis in `(n, e)`.
+    pub(crate) ex: [f64; 2],
+    /// Local y axis in `(n, e)`.
+    pub(crate) ey: [f64; 2],
+    /// Half extent along local x (m).
+    pub(crate) half_x: f64,
+    /// Half extent along local y (m).
+    pub(crate) half_y: f64,
+}
+
 /// A flat pattern lying on the ground.
 #[derive(Clone, Debug, PartialEq)]
 struct Decal {
@@ -370,6 +386,14 @@ impl Decal {
             Shape::Ring { r_out, .. } => *r_out,
         };
         Self { center_n: center_ne[0], center_e: center_ne[1], ex: (-s, c), ey: (c, s), bound_m, shape }
+    }
+    /// Half extents (m) of the shape's bounding rectangle along its local x and y axes.
+    fn half_extents(&self) -> (f64, f64) {
+        match &self.shape {
+            Shape::Cells(g) => (g.half_x(), g.half_y()),
+            Shape::Rect { half_x, half_y, .. } => (*half_x, *half_y),
+            Shape::Ring { r_out, .. } => (*r_out, *r_out),
+        }
     }
     fn local(&self, n: f64, e: f64) -> (f64, f64) {
         let (dn, de) = (n - self.center_n, e - self.center_e);
@@ -794,15 +818,22 @@ impl Scene {
     /// Ground albedo at a point, for a sample whose footprint is `footprint_m` wide (the texture
     /// fades detail finer than that).
     pub fn ground_albedo(&self, n: f64, e: f64, footprint_m: f64) -> f32 {
-        for d in &self.decals {
-            if (n - d.center_n).abs() > d.bound_m || (e - d.center_e).abs() > d.bound_m {
-                continue;
-            }
-            if let Some(a) = d.sample(n, e) {
-                return a;
-            }
-        }
-        self.texture.albedo(n, e, footprint_m)
+        self.decal_albedo(n, e).unwrap_or_else(|| self.texture.albedo(n, e, footprint_m))
+    }
+
+    /// [`Scene::ground_albedo`] with the texture's lattice cells remembered in `memo`: the same
+    /// value, bit for bit.
+    pub(crate) fn ground_albedo_memo(&self, n: f64, e: f64, footprint_m: f64, memo: &mut NoiseMemo) -> f32 {
+        self.decal_albedo(n, e).unwrap_or_else(|| self.texture.albedo_memo(n, e, footprint_m, memo))
+    }
+
+    /// The albedo of the topmost decal at a point, `None` where no decal is.
+    #[inline]
+    fn decal_albedo(&self, n: f64, e: f64) -> Option<f32> {
+        self.decals.iter().find_map(|d| {
+            let near = (n - d.center_n).abs() <= d.bound_m && (e - d.center_e).abs() <= d.bound_m;
+            if near { d.sample(n, e) } else { None }
+        })
     }
 
     /// The ground texture alone (ignoring decals) at a point, for a footprint of `footprint_m`.
@@ -912,6 +943,43 @@ impl Scene {
             let covered = boxes.iter().enumerate().any(|(m, o)| m != k && inside(b, o) && (!inside(o, b) || m < k));
             if !covered {
                 out.push(*b);
+            }
+        }
+        out
+    }
+
+    /// Each decal's bounding rectangle in its own frame (without the rectangles that lie inside
+    /// another decal's of the same orientation): a ground box whose axis-aligned hull in a decal's
+    /// frame misses that decal's rectangle gets [`Coverage::Outside`] from that decal, by the same
+    /// test [`Scene::ground_coverage`] makes. So a box that misses every rectangle in its frame is
+    /// texture only. Tighter than [`Scene::decal_boxes`] (the square around each decal's bounding
+    /// circle: ±1.06 m for the default ±0.75 m helipad, twice its area).
+    pub(crate) fn decal_rects(&self) -> Vec<DecalRect> {
+        let rects: Vec<DecalRect> = self
+            .decals
+            .iter()
+            .map(|d| {
+                let (half_x, half_y) = d.half_extents();
+                DecalRect {
+                    center_ne: [d.center_n, d.center_e],
+                    ex: [d.ex.0, d.ex.1],
+                    ey: [d.ey.0, d.ey.1],
+                    half_x,
+                    half_y,
+                }
+            })
+            .collect();
+        // a rectangle inside another one of the same centre and axes: the hull of a ground box is
+        // the same in both frames, so missing the larger one means missing the smaller one
+        let inside = |a: &DecalRect, b: &DecalRect| {
+            a.center_ne == b.center_ne && a.ex == b.ex && a.ey == b.ey && a.half_x <= b.half_x && a.half_y <= b.half_y
+        };
+        let mut out = Vec::new();
+        for (k, r) in rects.iter().enumerate() {
+            // the first of two equal rectangles is kept
+            let covered = rects.iter().enumerate().any(|(m, o)| m != k && inside(r, o) && (!inside(o, r) || m < k));
+            if !covered {
+                out.push(*r);
             }
         }
         out
@@ -1142,12 +1210,41 @@ impl Texture {
         self.finish(self.base(n, e, fp), n, e, fp, None)
     }
 
+    /// [`Texture::albedo`] with the lattice cells of its noises remembered in `memo` (the same
+    /// value, bit for bit, with any memo: `value_noise_memo` is `value_noise`; fewer hashes for
+    /// a sequence of nearby points such as the samples of a supersampled pixel).
+    fn albedo_memo(&self, n: f64, e: f64, footprint_m: f64, memo: &mut NoiseMemo) -> f32 {
+        if !self.textured {
+            return self.mean as f32;
+        }
+        let fp = footprint_m.max(1e-4);
+        let NoiseMemo { material, octaves, crack } = memo;
+        let base = self.base_with(n, e, fp, |k, x, y, seed| match k {
+            0 => value_noise_memo(x, y, seed, material),
+            k => value_noise_memo(x, y, seed, &mut octaves[(k - 1).min(OCTAVES - 1)]),
+        });
+        // the crack noise `finish` would evaluate, with its lattice cell remembered
+        let crack_noise = (self.crack_w > 0.0).then(|| {
+            let lam = CRACK_WAVELENGTH_M;
+            value_noise_memo(n / lam + 5.1, e / lam - 3.3, self.seed ^ 3, crack) - 0.5
+        });
+        self.finish(base, n, e, fp, crack_noise)
+    }
+
     /// The smooth part: the material blend and the noise octaves (before blobs, cracks and
     /// clutter), for a footprint `fp ≥ 1e-4` m.
     fn base(&self, n: f64, e: f64, fp: f64) -> f64 {
+        self.base_with(n, e, fp, |_, x, y, seed| value_noise(x, y, seed))
+    }
+
+    /// [`Texture::base`] with its value noises from `noise(k, x, y, seed)` (`k` = 0 for the
+    /// material blend, 1 + octave for the octaves): one arithmetic for the plain and the
+    /// memoised evaluation.
+    #[inline(always)]
+    fn base_with(&self, n: f64, e: f64, fp: f64, mut noise: impl FnMut(usize, f64, f64, u64) -> f64) -> f64 {
         let s = self.seed;
         // material blend: 0 = grass-like, 1 = asphalt/dirt-like
-        let m = value_noise(n * (1.0 / 25.0) + 0.37, e * (1.0 / 25.0) + 0.71, s ^ 1);
+        let m = noise(0, n * (1.0 / 25.0) + 0.37, e * (1.0 / 25.0) + 0.71, s ^ 1);
         let w_asphalt = 1.0 - fade_out(m, 0.4, 0.6);
         // octaves: rotated lattices so that no axis dominates, wavelength ÷2.7 per octave
         // (multiplications by the reciprocal wavelength: no divisions in the inner loop)
@@ -1160,7 +1257,7 @@ impl Texture {
         for k in 0..5u64 {
             let w = detail_weight(lambda, inv_2fp);
             if w > 0.0 {
-                let v = value_noise(x * inv_lambda, y * inv_lambda, s.wrapping_add(k * 0x1000_0001));
+                let v = noise(1 + k as usize, x * inv_lambda, y * inv_lambda, s.wrapping_add(k * 0x1000_0001));
                 octs += amp * w * (v - 0.5);
             }
             // rotate by ≈ 37° between octaves

@@ -38,7 +38,8 @@ struct Stats {
     mean_over_sigma: f64,
 }
 
-fn compare(scene: &Scene, cam: &SimCamera, pose: &Pose<Ned, Body>) -> Stats {
+/// The error statistics over the pixels whose footprint box `[n0, n1, e0, e1]` (m) `keep` accepts.
+fn compare(scene: &Scene, cam: &SimCamera, pose: &Pose<Ned, Body>, keep: impl Fn([f64; 4]) -> bool) -> Stats {
     let mut r = Renderer::new(scene, cam).unwrap();
     let pc = ned_from_camera(cam, pose);
     let rad = r.render_radiance(&pc).unwrap().to_vec();
@@ -65,8 +66,7 @@ fn compare(scene: &Scene, cam: &SimCamera, pose: &Pose<Ned, Body>) -> Stats {
             let n1 = c.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
             let e0 = c.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
             let e1 = c.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
-            // keep clear of the helipad (its quiet zone ends at 0.75 m)
-            if n1 > -1.0 && n0 < 1.0 && e1 > -1.0 && e0 < 1.0 {
+            if !keep([n0, n1, e0, e1]) {
                 continue;
             }
             let exact = scene.texture_albedo(centre.0, centre.1, (n1 - n0).max(e1 - e0)) as f64;
@@ -103,7 +103,8 @@ fn plain_ground_is_the_texture_function_within_a_fraction_of_the_noise() {
     ];
     for (name, cfg, pose) in cases {
         let cam = SimCamera::new(&cfg.without_noise()).unwrap();
-        let s = compare(&scene, &cam, &pose);
+        // keep clear of the helipad (its quiet zone ends at 0.75 m)
+        let s = compare(&scene, &cam, &pose, |[n0, n1, e0, e1]| !(n1 > -1.0 && n0 < 1.0 && e1 > -1.0 && e0 < 1.0));
         eprintln!(
             "{name}: {} px, |error| mean {:.2e} max {:.2e} (radiance); over the noise σ: mean {:.3} max {:.3}",
             s.pixels, s.mean_abs, s.max_abs, s.mean_over_sigma, s.max_over_sigma
@@ -114,6 +115,44 @@ fn plain_ground_is_the_texture_function_within_a_fraction_of_the_noise() {
         // texels). The bounds leave room for other seeds and poses and still mean "invisible
         // under the noise": a fiftieth of σ on average, under a third of σ at the worst pixel.
         // (Session 1's 2-pixel texture lattice measured 0.85 σ mean and 72 σ max here.)
+        assert!(s.mean_over_sigma < 0.02, "{name}: mean error {:.3} σ", s.mean_over_sigma);
+        assert!(s.max_over_sigma < 0.3, "{name}: max error {:.3} σ", s.max_over_sigma);
+    }
+}
+
+/// The texture-only pixels right beside the pad: footprints that miss the helipad's ±0.75 m
+/// quiet zone but meet the ±1.06 m square around its bounding circle, which until session 5 were
+/// traced (and then took the same texture lookup) and are now plain ground by the test against the
+/// decal's own rectangle. They must be the texture function within the plain-ground bounds of
+/// the test above, from high and low, tilted and yawed.
+#[test]
+fn texture_beside_the_pad_is_the_texture_function_within_a_fraction_of_the_noise() {
+    let scene = Scene::new(&SceneConfig::default(), 1).unwrap();
+    let cases = [
+        ("20 m", SimCameraConfig::default(), vehicle(0.3, -0.2, -20.0, 1.0, -2.0, 10.0)),
+        ("6 m tilted 15, yawed 35", SimCameraConfig::default(), vehicle(0.5, 0.3, -6.0, 2.0, -15.0, 35.0)),
+        ("2 m yawed 75", SimCameraConfig::default(), vehicle(0.1, -0.2, -2.0, 3.0, -4.0, 75.0)),
+        (
+            "Table 2 camera, 1.2 m yawed 200",
+            SimCameraConfig::paper_table2(),
+            vehicle(0.05, 0.1, -1.2, -2.0, 3.0, 200.0),
+        ),
+    ];
+    for (name, cfg, pose) in cases {
+        let cam = SimCamera::new(&cfg.without_noise()).unwrap();
+        let (q, b) = (0.75, 0.75 * std::f64::consts::SQRT_2);
+        let beside = |[n0, n1, e0, e1]: [f64; 4]| {
+            let meets = |h: f64| n1 >= -h && n0 <= h && e1 >= -h && e0 <= h;
+            meets(b) && !meets(q)
+        };
+        let s = compare(&scene, &cam, &pose, beside);
+        eprintln!(
+            "{name}: {} px beside the pad, |error| mean {:.2e} max {:.2e} (radiance); over the noise σ: mean {:.3} max {:.3}",
+            s.pixels, s.mean_abs, s.max_abs, s.mean_over_sigma, s.max_over_sigma
+        );
+        // measured: 511 px at 20 m, 5848 at 6 m
+        assert!(s.pixels > 400, "{name}: only {} px beside the pad", s.pixels);
+        // the plain-ground bounds of the test above, unchanged
         assert!(s.mean_over_sigma < 0.02, "{name}: mean error {:.3} σ", s.mean_over_sigma);
         assert!(s.max_over_sigma < 0.3, "{name}: max error {:.3} σ", s.max_over_sigma);
     }

@@ -13,8 +13,10 @@
 //!    ground plane in f32 relative to the camera's ground point (the ground point is a projective
 //!    function of the normalised ray). A pixel whose corners and centre clearly see the ground,
 //!    whose footprint box (the box of its four corners' ground points) misses every decal's
-//!    bounding square and whose rays miss the prism's window is *plain ground*: its radiance is the
-//!    ground texture at its centre for its footprint, from the baked texture pyramid
+//!    bounding rectangle (tested in the decal's own frame: the same test the exact path makes, so
+//!    the class is a speed decision only) and whose rays miss the prism's window is *plain
+//!    ground*: its radiance is the ground texture at its centre for its footprint, from the
+//!    baked texture pyramid
 //!    (`pyramid` module: exact in the footprint dependence and in the sharp terms, interpolated
 //!    only in the smooth octaves, far below the sensor noise). A pixel whose corners all clearly
 //!    see the sky is sky.
@@ -83,7 +85,7 @@ use touchdown_core::rng::Rng;
 use touchdown_core::{Body, Camera, Ned, Pose};
 
 use crate::camera::SimCamera;
-use crate::scene::{Coverage, GroundBox, PrismFace, Scene};
+use crate::scene::{Coverage, GroundBox, NoiseMemo, PrismFace, Scene};
 
 mod pyramid;
 mod sensor;
@@ -207,13 +209,14 @@ impl FrameGeometry<'_> {
         }
     }
 
-    /// Radiance of a point sample with footprint `fp_m`.
+    /// Radiance of a point sample with footprint `fp_m` (`memo`: the texture's lattice cells of
+    /// the last samples, which do not change the value).
     #[inline]
-    fn shade(&self, hit: &Hit, fp_m: f64) -> f32 {
+    fn shade(&self, hit: &Hit, fp_m: f64, memo: &mut NoiseMemo) -> f32 {
         match *hit {
             Hit::Sky => self.scene.sky_radiance(),
             Hit::Dark => 0.0,
-            Hit::Ground(n, e) => self.scene.ground_albedo(n, e, fp_m),
+            Hit::Ground(n, e) => self.scene.ground_albedo_memo(n, e, fp_m, memo),
             Hit::Prism(face, p) => match self.scene.prism() {
                 Some(prism) => prism.face_albedo(face, p) * self.scene.face_light(face),
                 None => 0.0,
@@ -275,6 +278,9 @@ pub struct RenderStats {
     pub pixels_shaded: usize,
     /// Of those, pixels that took the exact path (traced corners, maybe supersampled).
     pub pixels_exact: usize,
+    /// Of those, pixels inside one uniform part of a decal found so without tracing their
+    /// corners (the exact path's value; module docs, step 2).
+    pub pixels_uniform_decal: usize,
     /// Texture tiles this renderer baked (before the pixel pass and after it for missed lookups).
     pub tiles_baked: usize,
     /// Texture lookups whose tile was not in the frame's table and that took the exact fallback
@@ -782,7 +788,7 @@ impl Renderer {
                     let mut counts = PassCounts::default();
                     let mut shade = |cols: Range<usize>| {
                         let c = ctx.shade_band(j0, band, rows.clone(), cols, scratch.get(w), &mut missed);
-                        counts = PassCounts { shaded: counts.shaded + c.shaded, exact: counts.exact + c.exact };
+                        counts = counts + c;
                     };
                     match mask {
                         None => shade(region.x0..region.x1()),
@@ -796,11 +802,12 @@ impl Renderer {
                 || (Vec::new(), PassCounts::default()),
                 |(mut a, ca), (b, cb)| {
                     a.extend(b);
-                    (a, PassCounts { shaded: ca.shaded + cb.shaded, exact: ca.exact + cb.exact })
+                    (a, ca + cb)
                 },
             );
         self.stats.pixels_shaded += counts.shaded;
         self.stats.pixels_exact += counts.exact;
+        self.stats.pixels_uniform_decal += counts.uniform_decal;
         // 3. tiles the lookups missed (rare: slivers between the pre-pass samples) are baked for
         //    the next frames; this frame already used their exact values
         self.stats.texture_fallbacks += missed.len();
@@ -1103,8 +1110,8 @@ struct GroundPlane {
     r: [f32; 9],
     /// Camera height above the ground (m).
     h: f32,
-    /// Decal boxes relative to the camera's ground point, grown by the f32 rounding margin.
-    decal_boxes: Vec<[f32; 4]>,
+    /// Decal rectangles relative to the camera's ground point, grown by the f32 rounding margin.
+    decal_rects: Vec<DecalRectF32>,
     /// Prism window in normalised coordinates grown by the f32 rounding margin, when there is a
     /// prism; `Some(None)`: a prism whose window is unknown (every pixel takes the exact path).
     prism_window: Option<Option<[f32; 4]>>,
@@ -1131,17 +1138,22 @@ impl GroundPlane {
             r[(2, 1)] as f32,
             r[(2, 2)] as f32,
         ];
-        let decal_boxes = scene
-            .decal_boxes()
+        let decal_rects = scene
+            .decal_rects()
             .iter()
-            .map(|b| {
-                let rel = [b[0] - o.x, b[1] - o.x, b[2] - o.y, b[3] - o.y];
+            .map(|d| {
+                let c = [d.center_ne[0] - o.x, d.center_ne[1] - o.y];
                 // f32 ground points are within a few ulp (≈ 1e-6 relative) of the f64 trace near
-                // the box: a margin of 1e-5 of the distance, plus 1 µm, keeps the f32 test
+                // the rectangle: a margin of 1e-5 of the distance, plus 1 µm, keeps the f32 test
                 // conservative
-                let far = rel.iter().fold(o.z.abs(), |m, v| m.max(v.abs()));
+                let far = (c[0].abs() + d.half_x.max(d.half_y)).max(c[1].abs() + d.half_x.max(d.half_y)).max(o.z.abs());
                 let m = 1e-5 * far + 1e-6;
-                [(rel[0] - m) as f32, (rel[1] + m) as f32, (rel[2] - m) as f32, (rel[3] + m) as f32]
+                DecalRectF32 {
+                    c: c.map(|v| v as f32),
+                    ex: d.ex.map(|v| v as f32),
+                    ey: d.ey.map(|v| v as f32),
+                    half: [(d.half_x + m) as f32, (d.half_y + m) as f32],
+                }
             })
             .collect();
         let prism_window = scene.prism().map(|_| {
@@ -1151,7 +1163,7 @@ impl GroundPlane {
                 [(b[0] - m) as f32, (b[1] + m) as f32, (b[2] - m) as f32, (b[3] + m) as f32]
             })
         });
-        Self { r: rf, h: (-o.z) as f32, decal_boxes, prism_window, exact_only }
+        Self { r: rf, h: (-o.z) as f32, decal_rects, prism_window, exact_only }
     }
 
     /// `d_z` of a ray.
@@ -1188,6 +1200,18 @@ impl GroundPlane {
 struct PassCounts {
     shaded: usize,
     exact: usize,
+    uniform_decal: usize,
+}
+
+impl std::ops::Add for PassCounts {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self {
+            shaded: self.shaded + o.shaded,
+            exact: self.exact + o.exact,
+            uniform_decal: self.uniform_decal + o.uniform_decal,
+        }
+    }
 }
 
 /// Calls `f(row, pixels)` with the part of each row of `rect` in a row-major `buf` of width `w`
@@ -1296,11 +1320,25 @@ const CLASS_EXACT: u8 = 0;
 const CLASS_PLAIN: u8 = 1;
 /// Pixel class: sky at every corner.
 const CLASS_SKY: u8 = 2;
+/// Pixel class: clearly on the ground, with a decal rectangle in its footprint box: its box,
+/// grown by the f32 margin, is looked up in the decals ([`RowContext::decide_decals`]) before
+/// the exact path.
+const CLASS_DECAL: u8 = 3;
+
+/// Neighbouring pixels of a row whose decal coverage [`RowContext::decide_decals`] first tries
+/// to decide at once (one lookup of the box around their footprints).
+const DECAL_RUN_PX: usize = 8;
+
+/// Smallest `d_z` of a pixel's corner and centre rays for [`RowContext::decide_decals`]: the f32
+/// ground points' error is ≈ 3e-7·(distance)·(1 + 1/d_z) / d_z (the rays' and the rotation's f32
+/// rounding, ≈ 3e-7 in each component, magnified by `t = h / d_z`), within the margin
+/// `1e-5·distance` for `d_z ≥ 0.1` (rays up to 84° from the vertical) with a factor 3 to spare.
+const DECAL_FAST_MIN_DZ: f32 = 0.1;
 
 /// Classifies a row of pixels from its projected corner rows `top`, `bot` and centre row `mid`
 /// (straight-line code over the row, so that it vectorises): the corners' footprint boxes, and
 /// whether the pixel is plain ground (all corners and the centre clearly on the ground, the box
-/// clear of every decal box), sky (every corner clearly above the horizon) or needs the exact
+/// clear of every decal rectangle), sky (every corner clearly above the horizon) or needs the exact
 /// path. The prism and the reference mode are applied by the caller.
 fn classify_row(
     plane: &GroundPlane,
@@ -1331,13 +1369,41 @@ fn classify_row(
             CLASS_EXACT
         };
     }
-    for d in &plane.decal_boxes {
+    for d in &plane.decal_rects {
         for i in cols.start..w.min(b0.len()).min(b1.len()).min(b2.len()).min(b3.len()) {
-            let meets = b1[i] >= d[0] && b0[i] <= d[1] && b3[i] >= d[2] && b2[i] <= d[3];
-            if meets && class[i] == CLASS_PLAIN {
-                class[i] = CLASS_EXACT;
+            if class[i] == CLASS_PLAIN && d.meets(b0[i], b1[i], b2[i], b3[i]) {
+                class[i] = CLASS_DECAL;
             }
         }
+    }
+}
+
+/// A decal's bounding rectangle ([`crate::scene::DecalRect`]) in f32, its centre relative to the
+/// camera's ground point and its half extents grown by the f32 rounding margin.
+#[derive(Copy, Clone, Debug)]
+struct DecalRectF32 {
+    c: [f32; 2],
+    ex: [f32; 2],
+    ey: [f32; 2],
+    half: [f32; 2],
+}
+
+impl DecalRectF32 {
+    /// True unless the ground box `[n0, n1] × [e0, e1]` (relative to the camera's ground point)
+    /// clearly misses the rectangle: its axis-aligned hull in the decal's frame — the box
+    /// [`Scene::ground_coverage`] tests in f64 — is separated from the rectangle by more than the
+    /// f32 rounding of this test (`1e-6` of the magnitudes involved: a few f32 operations of
+    /// ≈ 6e-8 relative error each) and of the box itself (in the half extents).
+    #[inline]
+    fn meets(&self, n0: f32, n1: f32, e0: f32, e1: f32) -> bool {
+        let (dn, de) = (0.5 * (n0 + n1) - self.c[0], 0.5 * (e0 + e1) - self.c[1]);
+        let (hn, he) = (0.5 * (n1 - n0), 0.5 * (e1 - e0));
+        let tol = 1e-6 * (dn.abs() + de.abs() + hn + he);
+        let x = dn * self.ex[0] + de * self.ex[1];
+        let y = dn * self.ey[0] + de * self.ey[1];
+        let hx = hn * self.ex[0].abs() + he * self.ex[1].abs();
+        let hy = hn * self.ey[0].abs() + he * self.ey[1].abs();
+        x.abs() <= self.half[0] + hx + tol && y.abs() <= self.half[1] + hy + tol
     }
 }
 
@@ -1395,6 +1461,8 @@ impl<'a> RowContext<'a> {
         missed: &mut Vec<TileKey>,
     ) -> PassCounts {
         let mut cursor = TileCursor::new();
+        // the texture's lattice cells of the last supersampled points (values do not depend on it)
+        let mut memo = NoiseMemo::default();
         let w = self.width;
         let rows = rows.start..rows.end.min(band.len() / w.max(1));
         let (x0, x1) = (cols.start, cols.end.min(w));
@@ -1447,21 +1515,35 @@ impl<'a> RowContext<'a> {
                 let mut np = 0;
                 let [b0, b1, b2, b3] = &s.boxes[r];
                 let classes = &s.class[r];
+                let in_prism = |i: usize| prism && (mask[i] || mask[i + 1]);
+                // the decal pixels decided without tracing (see `decide_decals`)
+                let mut decided = [None; BLOCK_COLS];
+                if !self.plane.exact_only {
+                    let candidate = |i: usize| classes[i] == CLASS_DECAL && !in_prism(i);
+                    self.decide_decals(c0..c1, [top, bot, mid], &s.boxes[r], candidate, &mut decided);
+                }
                 for i in c0..c1 {
-                    let in_prism = prism && (mask[i] || mask[i + 1]);
-                    let class = if self.plane.exact_only || in_prism { CLASS_EXACT } else { classes[i] };
-                    match class {
-                        CLASS_PLAIN => {
-                            if let Some(p) = plain.get_mut(np) {
-                                *p = (i, mid[0][i], mid[1][i], (b1[i] - b0[i]).max(b3[i] - b2[i]));
-                                np += 1;
-                            }
+                    let class = if self.plane.exact_only || in_prism(i) { CLASS_EXACT } else { classes[i] };
+                    let plain_pixel = match (class, decided[i - c0]) {
+                        (CLASS_PLAIN, _) | (CLASS_DECAL, Some(Coverage::Outside)) => true,
+                        (CLASS_SKY, _) => {
+                            row[i] = self.geo.scene.sky_radiance();
+                            false
                         }
-                        CLASS_SKY => row[i] = self.geo.scene.sky_radiance(),
+                        (CLASS_DECAL, Some(Coverage::Uniform(a))) => {
+                            counts.uniform_decal += 1;
+                            row[i] = a;
+                            false
+                        }
                         _ => {
                             counts.exact += 1;
-                            row[i] = self.shade_exact(j0 + r, i, [top, bot, mid], &mut cursor, missed)
+                            row[i] = self.shade_exact(j0 + r, i, [top, bot, mid], &mut cursor, missed, &mut memo);
+                            false
                         }
+                    };
+                    if plain_pixel && let Some(p) = plain.get_mut(np) {
+                        *p = (i, mid[0][i], mid[1][i], (b1[i] - b0[i]).max(b3[i] - b2[i]));
+                        np += 1;
                     }
                 }
                 if !self.textured {
@@ -1481,6 +1563,79 @@ impl<'a> RowContext<'a> {
         counts
     }
 
+    /// Decides the decals' coverage of the footprints of the `candidate` pixels among `cols` (all
+    /// in one block, `cols.len() ≤ BLOCK_COLS`) of a row (`rows`: its corner rows and centre row,
+    /// `boxes`: its footprint boxes), without tracing, where that is safe; `out[i − cols.start]`
+    /// is the outcome, `None` where the exact path must decide.
+    ///
+    /// The f32 footprint box grown by the f32 ground points' error bound (1e-5 of the distance
+    /// plus 1 µm, as for the decal rectangles) holds the box the exact path traces in f64, and
+    /// [`Scene::ground_coverage`] is monotone in the box (a box inside a box that misses a decal
+    /// misses it; a box inside a box inside one uniform part of a decal is inside it). So
+    /// `Uniform(a)` and `Outside` of a grown box — or of the grown box around the footprints of
+    /// a run of [`DECAL_RUN_PX`] neighbouring pixels, tried first — are each of its pixels' exact
+    /// outcome: shaded once with `a`, or the texture the plain pass looks up (the exact path's
+    /// `Uniform::Texture` lookup), so each pixel's value is the exact path's, bit for bit.
+    /// Pixels with grazing rays (`d_z < DECAL_FAST_MIN_DZ`, where the f32 error bound does not
+    /// hold) and pixels whose own grown box is `Edge` are left to the exact path.
+    #[inline]
+    fn decide_decals(
+        &self,
+        cols: Range<usize>,
+        rows: [&RayRow; 3],
+        boxes: &[Vec<f32>; 4],
+        candidate: impl Fn(usize) -> bool,
+        out: &mut [Option<Coverage>; BLOCK_COLS],
+    ) {
+        let [[_, _, tz], [_, _, bz], [_, _, mz]] = rows;
+        let [b0, b1, b2, b3] = boxes;
+        let c0 = cols.start;
+        let mut fast = [false; BLOCK_COLS];
+        let mut any = false;
+        for i in cols.clone() {
+            if candidate(i) {
+                let zmin = tz[i].min(tz[i + 1]).min(bz[i]).min(bz[i + 1]).min(mz[i]);
+                fast[i - c0] = zmin >= DECAL_FAST_MIN_DZ;
+                any |= fast[i - c0];
+            }
+        }
+        if !any {
+            return;
+        }
+        let grown = |n0: f32, n1: f32, e0: f32, e1: f32| -> Coverage {
+            let b = [n0, n1, e0, e1].map(f64::from);
+            let far = b.iter().fold(f64::from(self.plane.h), |m, v| m.max(v.abs()));
+            let m = 1e-5 * far + 1e-6;
+            let (on, oe) = (self.geo.o.x, self.geo.o.y);
+            self.geo.scene.ground_coverage(&GroundBox {
+                n0: on + b[0] - m,
+                n1: on + b[1] + m,
+                e0: oe + b[2] - m,
+                e1: oe + b[3] + m,
+            })
+        };
+        for g0 in cols.clone().step_by(DECAL_RUN_PX) {
+            let g1 = (g0 + DECAL_RUN_PX).min(cols.end);
+            if g1 - g0 > 1 && fast[g0 - c0..g1 - c0].iter().all(|&f| f) {
+                let mut u = [f32::INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::NEG_INFINITY];
+                for i in g0..g1 {
+                    u = [u[0].min(b0[i]), u[1].max(b1[i]), u[2].min(b2[i]), u[3].max(b3[i])];
+                }
+                let c = grown(u[0], u[1], u[2], u[3]);
+                if c != Coverage::Edge {
+                    out[g0 - c0..g1 - c0].fill(Some(c));
+                    continue;
+                }
+            }
+            for i in (g0..g1).filter(|&i| fast[i - c0]) {
+                let c = grown(b0[i], b1[i], b2[i], b3[i]);
+                if c != Coverage::Edge {
+                    out[i - c0] = Some(c);
+                }
+            }
+        }
+    }
+
     /// The exact path of a pixel: its corners traced in f64, one sample where they show one
     /// uniform region, else supersampling.
     #[inline(never)]
@@ -1491,6 +1646,7 @@ impl<'a> RowContext<'a> {
         rows: [&RayRow; 3],
         cursor: &mut TileCursor<'a>,
         missed: &mut Vec<TileKey>,
+        memo: &mut NoiseMemo,
     ) -> f32 {
         let w = self.width;
         let geo = self.geo;
@@ -1501,7 +1657,7 @@ impl<'a> RowContext<'a> {
         let shade = if self.plane.exact_only { Uniform::Edge } else { shade_uniform(geo, &c) };
         match shade {
             Uniform::Value(v) => v,
-            Uniform::Edge => supersample(geo, rays, &c, self.pattern),
+            Uniform::Edge => supersample(geo, rays, &c, self.pattern, memo),
             Uniform::Texture(b) => {
                 let [[tn, te, tz], [bn, be, bz], [mn, me, mz]] = rows;
                 let zmin = tz[i].min(tz[i + 1]).min(bz[i]).min(bz[i + 1]).min(mz[i]);
@@ -1518,7 +1674,7 @@ impl<'a> RowContext<'a> {
                 let fp = (b.n1 - b.n0).max(b.e1 - b.e0);
                 match geo.trace(&self.center_rays[j * w + i]) {
                     Hit::Ground(n, e) => geo.scene.texture_albedo(n, e, fp),
-                    _ => supersample(geo, rays, &c, self.pattern),
+                    _ => supersample(geo, rays, &c, self.pattern, memo),
                 }
             }
         }
@@ -1588,7 +1744,13 @@ fn shade_uniform(geo: &FrameGeometry<'_>, c: &[Hit; 4]) -> Uniform {
 
 /// Supersamples a pixel: rays blended bilinearly from its corner rays `r` (TL, TR, BL, BR).
 #[inline(never)]
-fn supersample(geo: &FrameGeometry<'_>, r: [&[f64; 3]; 4], c: &[Hit; 4], pattern: &[[f64; 2]]) -> f32 {
+fn supersample(
+    geo: &FrameGeometry<'_>,
+    r: [&[f64; 3]; 4],
+    c: &[Hit; 4],
+    pattern: &[[f64; 2]],
+    memo: &mut NoiseMemo,
+) -> f32 {
     // footprint of one sample: the pixel's extent over √N
     let mut fp = 0.0f64;
     let (mut n0, mut n1, mut e0, mut e1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
@@ -1624,7 +1786,7 @@ fn supersample(geo: &FrameGeometry<'_>, r: [&[f64; 3]; 4], c: &[Hit; 4], pattern
         } else {
             0.0
         };
-        sum += geo.shade(&hit, f);
+        sum += geo.shade(&hit, f, memo);
     }
     sum / pattern.len() as f32
 }
