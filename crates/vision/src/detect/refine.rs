@@ -32,7 +32,7 @@
 use touchdown_core::image::GrayImage;
 
 use super::homography::Homography;
-use super::sample::{bilinear, bilinear_inside, segment_inside};
+use super::sample::{QuadCache, bilinear, segment_inside};
 
 /// Tunables of the refinement (all in pixels unless stated).
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -142,7 +142,8 @@ fn edge_offset(img: &GrayImage, q: [f64; 2], n: [f64; 2], range: f64, a: f64, mi
     let ends = ([q[0] - reach * n[0], q[1] - reach * n[1]], [q[0] + reach * n[0], q[1] + reach * n[1]]);
     if reach.is_finite() && segment_inside(img, ends.0, ends.1) {
         // the whole profile is inside the image: the same values without a range check per sample
-        edge_along(|s| Some(bilinear_inside(img, q[0] + s * n[0], q[1] + s * n[1])), k, a, min_contrast)
+        let mut cache = QuadCache::new(img);
+        edge_along(|s| Some(cache.at(q[0] + s * n[0], q[1] + s * n[1])), k, a, min_contrast)
     } else {
         edge_along(|s| bilinear(img, q[0] + s * n[0], q[1] + s * n[1]), k, a, min_contrast)
     }
@@ -150,7 +151,7 @@ fn edge_offset(img: &GrayImage, q: [f64; 2], n: [f64; 2], range: f64, a: f64, mi
 
 /// [`edge_offset`] on a profile given as a function of the offset (`None` off the image).
 #[inline(always)]
-fn edge_along(at: impl Fn(f64) -> Option<f64>, k: i32, a: f64, min_contrast: f64) -> Option<Edge> {
+fn edge_along(mut at: impl FnMut(f64) -> Option<f64>, k: i32, a: f64, min_contrast: f64) -> Option<Edge> {
     // steepest ascent (dark → light) along the profile
     let mut best = (f64::MIN, 0.0);
     let mut prev = at(-(k as f64 + 1.0) * STEP)?;

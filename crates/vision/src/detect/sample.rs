@@ -63,6 +63,49 @@ pub fn bilinear_inside(img: &GrayImage, x: f64, y: f64) -> f64 {
     top + (bot - top) * fy
 }
 
+/// [`bilinear_inside`] for a sequence of nearby points (the samples of an edge profile, 0.25 px
+/// apart, fall about four to a pixel quad): remembers the last quad's pixels and differences, so
+/// a point in the same quad as the one before reads no pixel. The same values as
+/// [`bilinear_inside`] (the same operations on the same inputs).
+#[derive(Debug)]
+pub struct QuadCache<'a> {
+    img: &'a GrayImage,
+    /// Index of the quad's top-left pixel (`usize::MAX`: none yet).
+    key: usize,
+    /// Top-left pixel, right minus top-left, bottom-left, bottom-right minus bottom-left.
+    a: f64,
+    ba: f64,
+    c: f64,
+    ec: f64,
+}
+
+impl<'a> QuadCache<'a> {
+    /// An empty cache on `img`.
+    pub fn new(img: &'a GrayImage) -> Self {
+        Self { img, key: usize::MAX, a: 0.0, ba: 0.0, c: 0.0, ec: 0.0 }
+    }
+
+    /// [`bilinear_inside`] at (x, y), a point in [0, w − 1] × [0, h − 1].
+    #[inline(always)]
+    pub fn at(&mut self, x: f64, y: f64) -> f64 {
+        let w = self.img.width();
+        let ((x0, fx), (y0, fy)) = (floor_parts(x), floor_parts(y));
+        let i00 = y0 * w + x0;
+        if i00 != self.key {
+            let d = self.img.data();
+            // the index of the right/lower neighbour, clamped at the last column/row as in `bilinear`
+            let dx = usize::from(x0 + 1 < w);
+            let dy = if (y0 + 1) * w < d.len() { w } else { 0 };
+            let p = |i: usize| d.get(i).copied().unwrap_or(0) as f64;
+            let (a, b, c, e) = (p(i00), p(i00 + dx), p(i00 + dy), p(i00 + dy + dx));
+            (self.key, self.a, self.ba, self.c, self.ec) = (i00, a, b - a, c, e - c);
+        }
+        let top = self.a + self.ba * fx;
+        let bot = self.c + self.ec * fx;
+        top + (bot - top) * fy
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -97,5 +140,27 @@ mod tests {
         }
         let img = GrayImage::from_vec(2, 2, vec![0; 4]).unwrap();
         assert!(!segment_inside(&img, [0.0, 0.0], [1.01, 0.5]));
+    }
+
+    /// The quad cache gives `bilinear_inside`'s values to the bit along profiles that revisit
+    /// quads, jump, and touch the last row and column.
+    #[test]
+    fn quad_cache_equals_bilinear_inside() {
+        let mut rng = touchdown_core::rng::Rng::new(13);
+        for &(w, h) in &[(1usize, 1usize), (1, 6), (6, 1), (9, 7), (40, 30)] {
+            let data: Vec<u8> = (0..w * h).map(|_| rng.below(256) as u8).collect();
+            let img = GrayImage::from_vec(w, h, data).unwrap();
+            let mut cache = QuadCache::new(&img);
+            let (xm, ym) = ((w - 1) as f64, (h - 1) as f64);
+            for _ in 0..200 {
+                // a profile: start, direction, 0.25-px steps, clamped inside
+                let (mut x, mut y) = (rng.below(1000) as f64 / 999.0 * xm, rng.below(1000) as f64 / 999.0 * ym);
+                let (dx, dy) = (rng.below(9) as f64 / 16.0 - 0.25, rng.below(9) as f64 / 16.0 - 0.25);
+                for _ in 0..30 {
+                    assert_eq!(cache.at(x, y).to_bits(), bilinear_inside(&img, x, y).to_bits(), "{w}x{h} at {x},{y}");
+                    (x, y) = ((x + dx).clamp(0.0, xm), (y + dy).clamp(0.0, ym));
+                }
+            }
+        }
     }
 }
