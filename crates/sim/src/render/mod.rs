@@ -1148,11 +1148,18 @@ impl GroundPlane {
                 // conservative
                 let far = (c[0].abs() + d.half_x.max(d.half_y)).max(c[1].abs() + d.half_x.max(d.half_y)).max(o.z.abs());
                 let m = 1e-5 * far + 1e-6;
+                let aligned = |a: [f64; 2]| (a[0] == 0.0 && a[1].abs() == 1.0) || (a[1] == 0.0 && a[0].abs() == 1.0);
+                let aabb = (aligned(d.ex) && aligned(d.ey)).then(|| {
+                    // half extents along north and east: local x runs along north or along east
+                    let (hn, he) = if d.ex[0] == 0.0 { (d.half_y, d.half_x) } else { (d.half_x, d.half_y) };
+                    [(c[0] - hn - m) as f32, (c[0] + hn + m) as f32, (c[1] - he - m) as f32, (c[1] + he + m) as f32]
+                });
                 DecalRectF32 {
                     c: c.map(|v| v as f32),
                     ex: d.ex.map(|v| v as f32),
                     ey: d.ey.map(|v| v as f32),
                     half: [(d.half_x + m) as f32, (d.half_y + m) as f32],
+                    aabb,
                 }
             })
             .collect();
@@ -1369,10 +1376,23 @@ fn classify_row(
             CLASS_EXACT
         };
     }
+    let end = w.min(b0.len()).min(b1.len()).min(b2.len()).min(b3.len());
     for d in &plane.decal_rects {
-        for i in cols.start..w.min(b0.len()).min(b1.len()).min(b2.len()).min(b3.len()) {
-            if class[i] == CLASS_PLAIN && d.meets(b0[i], b1[i], b2[i], b3[i]) {
-                class[i] = CLASS_DECAL;
+        match d.aabb {
+            Some([n0, n1, e0, e1]) => {
+                for i in cols.start..end {
+                    let meets = b1[i] >= n0 && b0[i] <= n1 && b3[i] >= e0 && b2[i] <= e1;
+                    if meets && class[i] == CLASS_PLAIN {
+                        class[i] = CLASS_DECAL;
+                    }
+                }
+            }
+            None => {
+                for i in cols.start..end {
+                    if class[i] == CLASS_PLAIN && d.meets(b0[i], b1[i], b2[i], b3[i]) {
+                        class[i] = CLASS_DECAL;
+                    }
+                }
             }
         }
     }
@@ -1386,6 +1406,10 @@ struct DecalRectF32 {
     ex: [f32; 2],
     ey: [f32; 2],
     half: [f32; 2],
+    /// For a decal whose axes are the north and east axes (the helipad's): the rectangle as a
+    /// box `[n0, n1, e0, e1]` with the same margin. There the decal's frame test is the box test
+    /// exactly (`x = dn·(±0) + de·(±1)` is `±de` in f64), and four comparisons are cheaper.
+    aabb: Option<[f32; 4]>,
 }
 
 impl DecalRectF32 {
