@@ -17,13 +17,17 @@ use touchdown_core::geodesy::LocalNed;
 use touchdown_landing::correction::CorrectionModel;
 use touchdown_landing::filter::FilterKind;
 use touchdown_landing::strategy::Descent;
+use touchdown_sim::render::TileCache;
 use touchdown_sim::vehicle::SimVehicle;
 
 use super::stats::{mean, median};
 use super::{LANDING_STREAM, finite, par_runs_longest_first, run_seed, stage_bar};
-use crate::cmd::sim_land::{FlightOptions, FlightRow, Summary as FlightSummary, fly};
+use crate::cmd::sim_land::{FlightOptions, FlightRow, Summary as FlightSummary, fly_with_tiles};
 use crate::config::SimLandConfig;
 use crate::plot::{Figure, Panel, Series};
+
+/// Bound of each ground's shared tile cache (tiles of [`TileCache::TILE_BYTES`], ≈ 68 kB).
+const LANDING_TILE_CAPACITY: usize = touchdown_sim::render::DEFAULT_TILE_CAPACITY;
 
 /// A landing group: what the landing system does.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -183,13 +187,17 @@ pub fn run(cfg: &SimLandConfig, opts: &LandingOptions) -> Result<LandingResult> 
     }
     let jobs: Vec<(usize, usize)> = (0..gs.len()).flat_map(|g| (0..opts.flights).map(move |k| (g, k))).collect();
     let bar = stage_bar("landings", jobs.len() as u64);
+    // flight k of every group flies over the same ground (its seed): one tile cache per ground,
+    // shared by those flights on whichever threads they run (the flights are those of caches of
+    // their own, bit for bit: a tile is a pure function of the texture)
+    let tiles: Vec<TileCache> = (0..opts.flights).map(|_| TileCache::new(LANDING_TILE_CAPACITY)).collect();
     let results = par_runs_longest_first(
         &jobs,
         &bar,
         |&(g, k)| {
             // longest first: the exponential descents take ≈ 10 % more frames than the linear
             // ones (the 73.2 s paper run: 1320–1480 against 1230–1255), the GPS baseline renders
-            // no image; then by flight index
+            // no image; then the flights of one ground together, so that its tiles are warm
             let (mode, descent) = gs[g];
             let class = match (mode, descent) {
                 (Mode::Gps, _) => 0,
@@ -209,7 +217,7 @@ pub fn run(cfg: &SimLandConfig, opts: &LandingOptions) -> Result<LandingResult> 
                 gps_baseline: mode == Mode::Gps,
                 annotate_frames: 0,
             };
-            fly(&c, &fo, &mut |_, _, _| {})
+            fly_with_tiles(&c, &fo, tiles.get(k), &mut |_, _, _| {})
                 .with_context(|| format!("flight {k} of group {} {}", mode.name(), descent.name()))
         },
     )?;
