@@ -1333,7 +1333,9 @@ const CLASS_SKY: u8 = 2;
 const CLASS_DECAL: u8 = 3;
 
 /// Neighbouring pixels of a row whose decal coverage [`RowContext::decide_decals`] first tries
-/// to decide at once (one lookup of the box around their footprints).
+/// to decide at once (one lookup of the box around their footprints). 8: the fewest instructions
+/// for the seed-1 `sim land` of 4, 8 and 16 (callgrind: 33.16, 32.65, 33.08 G), and fewer than
+/// halving an undecided run down to single pixels (32.93 G).
 const DECAL_RUN_PX: usize = 8;
 
 /// Smallest `d_z` of a pixel's corner and centre rays for [`RowContext::decide_decals`]: the f32
