@@ -123,7 +123,7 @@ pub struct ImageJson {
 /// field is the time the thread has run, in ns). The kernel brings that sum up to date when the
 /// thread is descheduled, so each reading first yields the CPU (`sched_yield`): the value read
 /// then covers everything the thread ran until the yield. Std-only: no `clock_gettime` binding is
-/// needed. A reading costs the yield and one `pread` (≈ 1–2 µs, of which the part between the two
+/// needed. A reading costs the yield, a seek and one `read` (≈ 1–2 µs, of which the part between the two
 /// readings' update points is charged to the interval, as Python's `time.thread_time_ns()` calls
 /// are charged to OpenCV's in bench/aruco).
 struct ThreadCpuClock {
@@ -145,13 +145,18 @@ impl ThreadCpuClock {
 
     /// The thread's CPU time so far (ns).
     fn now_ns(&self) -> Result<u64> {
-        use std::os::unix::fs::FileExt;
+        use std::io::{Read, Seek, SeekFrom};
         if std::thread::current().id() != self.thread {
             bail!("the thread CPU clock was read from another thread");
         }
         std::thread::yield_now();
         let mut buf = [0u8; 96];
-        let n = self.file.read_at(&mut buf, 0).with_context(|| format!("cannot read {}", Self::PATH))?;
+        // rewind and read (portable std; procfs regenerates the line on every read from offset 0)
+        let mut file = &self.file;
+        let n = file
+            .seek(SeekFrom::Start(0))
+            .and_then(|_| file.read(&mut buf))
+            .with_context(|| format!("cannot read {}", Self::PATH))?;
         let text = std::str::from_utf8(&buf[..n]).unwrap_or("");
         text.split_ascii_whitespace()
             .next()
