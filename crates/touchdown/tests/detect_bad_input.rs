@@ -3,6 +3,9 @@
 //! mutated-image run through `decode_gray` + detection (the same path as the cargo-fuzz target
 //! fuzz/fuzz_targets/decode_detect.rs, for machines without nightly).
 
+// helpers outside #[test] functions: a failed expectation is the test failing
+#![allow(clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

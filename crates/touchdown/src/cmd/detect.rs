@@ -217,17 +217,17 @@ fn process_once(
     path: &Path,
     img: &touchdown_core::image::GrayImage,
 ) -> Result<(ImageJson, Vec<DetectedMarker>)> {
-    if let Some(p) = pose {
-        if (p.camera.width as usize, p.camera.height as usize) != (img.width(), img.height()) {
-            bail!(
-                "{} is {}×{} but the camera file describes {}×{} images",
-                path.display(),
-                img.width(),
-                img.height(),
-                p.camera.width,
-                p.camera.height
-            );
-        }
+    if let Some(p) = pose
+        && (p.camera.width as usize, p.camera.height as usize) != (img.width(), img.height())
+    {
+        bail!(
+            "{} is {}×{} but the camera file describes {}×{} images",
+            path.display(),
+            img.width(),
+            img.height(),
+            p.camera.width,
+            p.camera.height
+        );
     }
     let t0 = Instant::now();
     let found = det.detect(img).with_context(|| format!("detection failed on {}", path.display()))?.to_vec();

@@ -276,19 +276,19 @@ pub fn run(cfg: &SimLandConfig, opts: &CalibrationFlightOptions) -> Result<Calib
             .map(|c| c.filter(|p| p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= w - 1.0 && p[1] <= h - 1.0))
             .collect();
         let mut used = false;
-        if let Some(ideal) = visible {
-            if let Some(found) = find_chessboard(&image, cols, rows).context("chessboard detection")? {
-                // the detector may number the symmetric grid from either end: compare both
-                let err = |order: &mut dyn Iterator<Item = &[f64; 2]>| -> f64 {
-                    order.zip(&ideal).map(|(a, b)| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sum()
-                };
-                let e = err(&mut found.iter()).min(err(&mut found.iter().rev()));
-                corner_sq += e;
-                corner_n += found.len();
-                views.push(found);
-                poses.push(pose);
-                used = true;
-            }
+        if let Some(ideal) = visible
+            && let Some(found) = find_chessboard(&image, cols, rows).context("chessboard detection")?
+        {
+            // the detector may number the symmetric grid from either end: compare both
+            let err = |order: &mut dyn Iterator<Item = &[f64; 2]>| -> f64 {
+                order.zip(&ideal).map(|(a, b)| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sum()
+            };
+            let e = err(&mut found.iter()).min(err(&mut found.iter().rev()));
+            corner_sq += e;
+            corner_n += found.len();
+            views.push(found);
+            poses.push(pose);
+            used = true;
         }
         if sample_images.len() < 4 && used && k % 6 == 0 {
             sample_images.push((k, image.clone()));

@@ -72,7 +72,8 @@ impl Kde {
         let iqr = quantile(samples, 0.75) - quantile(samples, 0.25);
         let spread = if iqr > 0.0 { s.min(iqr / 1.34) } else { s };
         let bandwidth = 0.9 * spread * (samples.len() as f64).powf(-0.2);
-        if !(bandwidth > 0.0) {
+        // NaN fails too (a NaN spread: non-finite samples)
+        if bandwidth.is_nan() || bandwidth <= 0.0 {
             return None;
         }
         Some(Self { samples: samples.to_vec(), bandwidth })
