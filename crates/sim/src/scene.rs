@@ -927,33 +927,12 @@ impl Scene {
         self.texture.textured
     }
 
-    /// Axis-aligned boxes `[n0, n1, e0, e1]` (m) outside which no decal reaches: the bounding
-    /// square of every decal, without the boxes that lie inside another one. A ground box that
-    /// meets none of them has [`Coverage::Outside`] for [`Scene::ground_coverage`].
-    pub fn decal_boxes(&self) -> Vec<[f64; 4]> {
-        let boxes: Vec<[f64; 4]> = self
-            .decals
-            .iter()
-            .map(|d| [d.center_n - d.bound_m, d.center_n + d.bound_m, d.center_e - d.bound_m, d.center_e + d.bound_m])
-            .collect();
-        let inside = |a: &[f64; 4], b: &[f64; 4]| a[0] >= b[0] && a[1] <= b[1] && a[2] >= b[2] && a[3] <= b[3];
-        let mut out: Vec<[f64; 4]> = Vec::new();
-        for (k, b) in boxes.iter().enumerate() {
-            // drop a box inside another (the first of two equal boxes is kept)
-            let covered = boxes.iter().enumerate().any(|(m, o)| m != k && inside(b, o) && (!inside(o, b) || m < k));
-            if !covered {
-                out.push(*b);
-            }
-        }
-        out
-    }
-
     /// Each decal's bounding rectangle in its own frame (without the rectangles that lie inside
     /// another decal's of the same orientation): a ground box whose axis-aligned hull in a decal's
     /// frame misses that decal's rectangle gets [`Coverage::Outside`] from that decal, by the same
     /// test [`Scene::ground_coverage`] makes. So a box that misses every rectangle in its frame is
-    /// texture only. Tighter than [`Scene::decal_boxes`] (the square around each decal's bounding
-    /// circle: ±1.06 m for the default ±0.75 m helipad, twice its area).
+    /// texture only. Tighter than the square around each decal's bounding circle that the renderer
+    /// used until session 5 (±1.06 m for the default ±0.75 m helipad, twice its area).
     pub(crate) fn decal_rects(&self) -> Vec<DecalRect> {
         let rects: Vec<DecalRect> = self
             .decals
