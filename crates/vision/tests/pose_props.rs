@@ -35,6 +35,15 @@ fn corners(rot: &Matrix3<f64>, t: &Vector3<f64>, side_m: f64, cam: &CameraModel)
         if !(0.0..cam.width as f64).contains(&o[0]) || !(0.0..cam.height as f64).contains(&o[1]) {
             return None;
         }
+        // only points inside the radius where the lens polynomial is monotonic: beyond it the
+        // model folds far points back into the image (camera 1 at normalised radius ≈ 2.5 lands
+        // inside the frame), which no lens images there and which undistortion cannot invert —
+        // such "corners" are not an image of the square (proptest found one: regressions file)
+        let n = cam.undistort_pixel(*o).ok()?;
+        let truth = [pc.x / pc.z, pc.y / pc.z];
+        if (n[0] - truth[0]).hypot(n[1] - truth[1]) > 1e-9 * (1.0 + truth[0].hypot(truth[1])) {
+            return None;
+        }
     }
     // at least 10 px across, so that the pose is well determined
     let span = ((out[0][0] - out[2][0]).powi(2) + (out[0][1] - out[2][1]).powi(2)).sqrt();
@@ -56,7 +65,7 @@ proptest! {
         let cam = cameras()[cam_i];
         let (rot, t) = pose(x, y, dist_m, tilt, axis, spin);
         let c = corners(&rot, &t, side_m, &cam);
-        prop_assume!(c.is_some(), "marker outside the image or under 10 px");
+        prop_assume!(c.is_some(), "marker outside the image, beyond the lens fold or under 10 px");
         let c = c.unwrap();
         let sol = solve_square(&c, side_m, &cam).unwrap();
         // Exact data: the truth is one of the two solutions to 1e-8 (closed form; the worst
@@ -87,7 +96,7 @@ proptest! {
         let side_m = 0.5;
         let (rot, t) = pose(x, y, dist_m, tilt, axis, spin);
         let c = corners(&rot, &t, side_m, &cam);
-        prop_assume!(c.is_some(), "marker outside the image or under 10 px");
+        prop_assume!(c.is_some(), "marker outside the image, beyond the lens fold or under 10 px");
         let c = c.unwrap();
         let start = PlanarPose {
             rvec: rvec_from_matrix(&rot) + Vector3::from(dr),
